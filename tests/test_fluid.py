@@ -261,6 +261,58 @@ def test_node_macroscopic_matches_macroscopic_at_both_parities(steps):
         assert np.array_equal(np.array(v), u[i])
 
 
+@pytest.mark.parametrize("steps", [6, 7])
+@pytest.mark.parametrize("walls", [False, True])
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
+def test_line_velocity_matches_node_macroscopic_bit_for_bit(steps, walls, precision):
+    # The IBM interpolation reads rows of nodes through line_velocity; it must give exactly the
+    # per-node values (same summation order), at both AA parities, with walls and periodic in z,
+    # over whole lines (end nodes take the wrap/wall path) and over interior segments.
+    w = {"lower": (0.01, 0, 0), "upper": (0, -0.01, 0)} if walls else None
+    fl = Fluid((5, 4, 70), 0.8, walls=w, precision=precision)
+    rng = np.random.default_rng(7)
+    fl.force[...] = 1e-4 * rng.standard_normal((*fl.shape, 3))
+    fl.step(steps)
+    _, u = fl.macroscopic()
+    for i, j, k0, n in [(0, 0, 0, 70), (4, 3, 0, 70), (2, 1, 3, 66), (1, 2, 69, 1), (3, 0, 0, 1)]:
+        out = np.empty(3 * n)
+        fl.core.line_velocity(i, j, k0, n, out)
+        assert np.array_equal(out.reshape(n, 3), u[i, j, k0 : k0 + n])
+    with pytest.raises(IndexError):
+        fl.core.line_velocity(0, 0, 60, 20, np.empty(60))
+
+
+@pytest.mark.parametrize("steps", [4, 5])
+def test_add_velocity_shifts_momentum_and_keeps_the_rest(steps):
+    fl = Fluid((6, 5, 8), 0.9, walls={"lower": (0.01, 0, 0), "upper": (-0.01, 0, 0)})
+    rng = np.random.default_rng(3)
+    fl.force[...] = 1e-4 * rng.standard_normal((*fl.shape, 3))
+    fl.step(steps)
+    rho0, u0 = fl.macroscopic()
+    f0 = fl.populations()
+    du = 0.01 * rng.standard_normal((*fl.shape, 3))
+    fl.add_velocity(du)
+    rho1, u1 = fl.macroscopic()
+    np.testing.assert_allclose(rho1, rho0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(u1, u0 + du, rtol=0, atol=1e-14)
+
+    def feq(rho, u):
+        cu = np.einsum("qa,xyza->qxyz", C.astype(float), u)
+        usq = (u**2).sum(axis=-1)
+        return W[:, None, None, None] * rho * (1 + 3 * cu + 4.5 * cu**2 - 1.5 * usq)
+
+    # the non-equilibrium part (what the collision relaxes) is untouched
+    np.testing.assert_allclose(
+        fl.populations() - feq(rho1, u1), f0 - feq(rho0, u0), rtol=0, atol=1e-14
+    )
+    fl.step(3)  # and it goes on stepping from there (parity reset to canonical)
+    assert np.all(np.isfinite(fl.populations()))
+    with pytest.raises(ConfigError, match="du"):
+        fl.add_velocity(np.zeros((2, 2, 2, 3)))
+    with pytest.raises(ConfigError, match="Mach"):
+        fl.add_velocity(np.full((*fl.shape, 3), 0.2))
+
+
 def test_state_round_trip_continues_identically():
     a = _random_periodic()
     a.step(7)  # odd parity

@@ -73,6 +73,27 @@ def test_fourroll_force_drives_its_analytic_flow():
     assert load.max_velocity(box, None, None) == pytest.approx(gdot / k)
 
 
+def test_far_field_flows() -> None:
+    # shear: the Couette profile, equal to the wall speeds at the half-way walls
+    box = Box.from_size((20e-6, 32e-6, 20e-6), 0.5e-6)
+    sh = Shear(10.0, MU)
+    u = sh.far_field_velocity(box)
+    lo, hi = sh.wall_velocities(box)
+    z = box.node_coordinates_m(2)
+    slope = np.polyfit(z, u[0, 0, :, 0], 1)
+    assert slope[0] == pytest.approx(10.0, rel=1e-12)
+    assert np.polyval(slope, 0.0) == pytest.approx(lo[0], rel=1e-12)
+    assert np.polyval(slope, box.size_m[2]) == pytest.approx(hi[0], rel=1e-12)
+    assert np.all(u[..., 1:] == 0) and np.ptp(u[..., 0], axis=(0, 1)).max() == 0
+    # four-roll mill: the field whose -mu lap is the body force (previous test)
+    box = Box.from_size((48e-6, 48e-6, 20e-6), 1e-6)
+    fr = FourRoll(40.0, MU)
+    u = fr.far_field_velocity(box)
+    k = 2 * math.pi / box.size_m[0]
+    np.testing.assert_allclose(2 * k**2 * MU * u, fr.body_force(box), rtol=0, atol=1e-9)
+    assert Stretch(35e-12, MU).far_field_velocity(box) is None
+
+
 def test_bad_loads():
     with pytest.raises(ConfigError, match="setup"):
         make_load("twist", 1.0, MU)

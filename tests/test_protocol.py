@@ -24,7 +24,7 @@ class FakeSim:
     def time_s(self):
         return self.steps * self.dt
 
-    def set_load(self, on):
+    def set_load(self, on, switch=False):
         if self.on and not on:
             self.release, self.d_release = self.time_s, self._d()
         self.on = on

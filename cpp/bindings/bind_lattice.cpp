@@ -91,6 +91,16 @@ void bind_one(nb::module_& m, const char* name) {
           },
           nb::arg("idx"))
       .def(
+          "line_velocity",
+          [](const L& l, int i, int j, int k0, int len, Arr u) {
+            if (i < 0 || i >= l.nx() || j < 0 || j >= l.ny() || k0 < 0 || len < 0 ||
+                k0 + len > l.nz())
+              throw std::out_of_range("line segment outside the lattice");
+            check_size(u, 3 * std::int64_t(len), "u");
+            l.line_velocity(i, j, k0, len, u.data());
+          },
+          nb::arg("i"), nb::arg("j"), nb::arg("k0"), nb::arg("length"), nb::arg("u_out"))
+      .def(
           "macroscopic",
           [](const L& l, Arr rho, Arr u) {
             check_size(rho, l.size(), "rho");

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "common/launch.hpp"
+#include "common/threads.hpp"
 #include "geometry/inside.hpp"
 #include "ibm/interpolate.hpp"
 #include "ibm/grid.hpp"
@@ -163,8 +164,10 @@ class CoupledSolver {
       // Put back the background force where the last step spread vertex forces.
       if (have_spread_) {
         if (prev_.valid) {
-          launch(prev_.nb, [&](index_t m) {
-            if (prev_.mask[m]) set_background_force(force, phase, block_node(prev_, m));
+          launch(prev_.b[0] * prev_.b[1], [&](index_t row) {
+            visit_row(prev_, row, [&](std::int64_t, std::int64_t idx) {
+              set_background_force(force, phase, idx);
+            });
           });
         } else {
           for_each_support(x_spread_.data(),
@@ -249,7 +252,24 @@ class CoupledSolver {
     bool valid = false;
     std::int64_t lo[3] = {0, 0, 0}, b[3] = {0, 0, 0}, nb = 0;
     std::vector<std::uint8_t> mask;
+    std::vector<std::int64_t> first;  // per vertex: first support node along x, y, z (block)
+    std::vector<double> weights;      // per vertex: 4 kernel weights along x, y, z
   };
+
+  // Calls visit(m, idx) for each support node of one block row (fixed x and y, along z): m is
+  // its index in the block, idx its lattice node.
+  template <class Visit>
+  void visit_row(const Block& blk, std::int64_t row, Visit&& visit) const {
+    const std::uint8_t* mask = blk.mask.data() + row * blk.b[2];
+    const std::int64_t i = ibm::wrap(blk.lo[0] + row / blk.b[1], grid_.nx);
+    const std::int64_t j = ibm::wrap(blk.lo[1] + row % blk.b[1], grid_.ny);
+    const std::int64_t base = ibm::node_index(grid_, i, j, 0);
+    std::int64_t k = grid_.periodic_z ? ibm::wrap(blk.lo[2], grid_.nz) : blk.lo[2];
+    for (std::int64_t kc = 0; kc < blk.b[2]; ++kc) {
+      if (mask[kc]) visit(row * blk.b[2] + kc, base + k);
+      if (++k == grid_.nz) k = 0;
+    }
+  }
 
   void build_block(Block& blk) const {
     const int w = static_cast<int>(kernel_);
@@ -270,10 +290,15 @@ class CoupledSolver {
     if (!blk.valid) return;
     blk.nb = blk.b[0] * blk.b[1] * blk.b[2];
     blk.mask.assign(static_cast<std::size_t>(blk.nb), 0);
-    std::int64_t first[3];
+    // The positions do not move between spreading and interpolation: the kernel weights of
+    // this step are computed once, here, for both.
+    blk.first.resize(static_cast<std::size_t>(3 * nv_));
+    blk.weights.resize(static_cast<std::size_t>(12 * nv_));
     for (std::int64_t v = 0; v < nv_; ++v) {
+      std::int64_t* first = &blk.first[3 * v];
       for (int c = 0; c < 3; ++c)
-        first[c] = ibm::support_first(kernel_, x_[3 * v + c]) - blk.lo[c];
+        first[c] = ibm::weights_1d(kernel_, x_[3 * v + c], &blk.weights[12 * v + 4 * c]) -
+                   blk.lo[c];
       for (int a = 0; a < w; ++a)
         for (int bb = 0; bb < w; ++bb)
           for (int c = 0; c < w; ++c)
@@ -281,46 +306,49 @@ class CoupledSolver {
     }
   }
 
-  std::int64_t block_node(const Block& blk, std::int64_t m) const {
-    const std::int64_t kc = m % blk.b[2], ij = m / blk.b[2];
-    const std::int64_t jc = ij % blk.b[1], ic = ij / blk.b[1];
-    const std::int64_t i = ibm::wrap(blk.lo[0] + ic, grid_.nx);
-    const std::int64_t j = ibm::wrap(blk.lo[1] + jc, grid_.ny);
-    const std::int64_t k = grid_.periodic_z ? ibm::wrap(blk.lo[2] + kc, grid_.nz) : blk.lo[2] + kc;
-    return ibm::node_index(grid_, i, j, k);
-  }
 
   // f(node) += sum_v F_v delta(node - X_v): accumulated in double in the block, vertex by vertex
-  // in index order (deterministic), then added to the force field once per node.
+  // in index order, then added to the force field once per node. The threads split the block
+  // into slabs of x planes and each adds only the contributions that land in its slab, still in
+  // vertex order, so every node's sum is the same for any number of threads.
   void spread_block(T* force) {
     const Block& blk = cur_;
     const int w = static_cast<int>(kernel_);
     fblock_.assign(static_cast<std::size_t>(3 * blk.nb), 0.0);
-    for (std::int64_t v = 0; v < nv_; ++v) {
-      double wx[4], wy[4], wz[4];
-      const std::int64_t fi = ibm::weights_1d(kernel_, x_[3 * v], wx) - blk.lo[0];
-      const std::int64_t fj = ibm::weights_1d(kernel_, x_[3 * v + 1], wy) - blk.lo[1];
-      const std::int64_t fk = ibm::weights_1d(kernel_, x_[3 * v + 2], wz) - blk.lo[2];
-      const double* F = &f_[3 * v];
-      for (int a = 0; a < w; ++a) {
-        for (int bb = 0; bb < w; ++bb) {
-          const double wxy = wx[a] * wy[bb];
-          double* row = &fblock_[3 * (((fi + a) * blk.b[1] + fj + bb) * blk.b[2] + fk)];
-          for (int c = 0; c < w; ++c) {
-            const double wt = wxy * wz[c];
-            row[3 * c] += wt * F[0];
-            row[3 * c + 1] += wt * F[1];
-            row[3 * c + 2] += wt * F[2];
+    const std::int64_t parts = std::min<std::int64_t>(max_threads(), blk.b[0]);
+    launch(parts, [&](index_t p) {
+      const std::int64_t x_lo = p * blk.b[0] / parts, x_hi = (p + 1) * blk.b[0] / parts;
+      for (std::int64_t v = 0; v < nv_; ++v) {
+        const std::int64_t* first = &blk.first[3 * v];
+        if (first[0] >= x_hi || first[0] + w <= x_lo) continue;
+        const double* wx = &blk.weights[12 * v];
+        const double* wy = wx + 4;
+        const double* wz = wx + 8;
+        const double* F = &f_[3 * v];
+        const int a0 = static_cast<int>(std::max<std::int64_t>(0, x_lo - first[0]));
+        const int a1 = static_cast<int>(std::min<std::int64_t>(w, x_hi - first[0]));
+        for (int a = a0; a < a1; ++a) {
+          for (int bb = 0; bb < w; ++bb) {
+            const double wxy = wx[a] * wy[bb];
+            double* row =
+                &fblock_[3 * (((first[0] + a) * blk.b[1] + first[1] + bb) * blk.b[2] + first[2])];
+            for (int c = 0; c < w; ++c) {
+              const double wt = wxy * wz[c];
+              row[3 * c] += wt * F[0];
+              row[3 * c + 1] += wt * F[1];
+              row[3 * c + 2] += wt * F[2];
+            }
           }
         }
       }
-    }
-    launch(blk.nb, [&](index_t m) {
-      if (!blk.mask[m]) return;
-      T* f = force + 3 * block_node(blk, m);
-      f[0] = T(double(f[0]) + fblock_[3 * m]);
-      f[1] = T(double(f[1]) + fblock_[3 * m + 1]);
-      f[2] = T(double(f[2]) + fblock_[3 * m + 2]);
+    });
+    launch(blk.b[0] * blk.b[1], [&](index_t row) {
+      visit_row(blk, row, [&](std::int64_t m, std::int64_t idx) {
+        T* f = force + 3 * idx;
+        f[0] = T(double(f[0]) + fblock_[3 * m]);
+        f[1] = T(double(f[1]) + fblock_[3 * m + 1]);
+        f[2] = T(double(f[2]) + fblock_[3 * m + 2]);
+      });
     });
   }
 
@@ -341,16 +369,30 @@ class CoupledSolver {
     }
     const int w = static_cast<int>(kernel_);
     ublock_.resize(static_cast<std::size_t>(3 * blk.nb));
-    launch(blk.nb, [&](index_t m) {
-      if (!blk.mask[m]) return;
-      double rho;
-      lat_.node_macroscopic(block_node(blk, m), rho, &ublock_[3 * m]);
+    // Row by row along z, from the first to the last support node of the row (the lattice's
+    // z lines are contiguous, so each row is one vectorised line_velocity call per z segment).
+    launch(blk.b[0] * blk.b[1], [&](index_t row) {
+      const std::uint8_t* mask = blk.mask.data() + row * blk.b[2];
+      std::int64_t first = 0, last = blk.b[2] - 1;
+      while (first <= last && !mask[first]) ++first;
+      while (last >= first && !mask[last]) --last;
+      if (first > last) return;
+      const int i = static_cast<int>(ibm::wrap(blk.lo[0] + row / blk.b[1], grid_.nx));
+      const int j = static_cast<int>(ibm::wrap(blk.lo[1] + row % blk.b[1], grid_.ny));
+      double* out = &ublock_[3 * row * blk.b[2]];
+      for (std::int64_t kc = first; kc <= last;) {
+        const std::int64_t k =
+            grid_.periodic_z ? ibm::wrap(blk.lo[2] + kc, grid_.nz) : blk.lo[2] + kc;
+        const std::int64_t len = std::min(last - kc + 1, std::int64_t(grid_.nz) - k);
+        lat_.line_velocity(i, j, static_cast<int>(k), static_cast<int>(len), out + 3 * kc);
+        kc += len;
+      }
     });
     launch(nv_, [&](index_t v) {
-      double wx[4], wy[4], wz[4];
-      const std::int64_t fi = ibm::weights_1d(kernel_, x_[3 * v], wx) - blk.lo[0];
-      const std::int64_t fj = ibm::weights_1d(kernel_, x_[3 * v + 1], wy) - blk.lo[1];
-      const std::int64_t fk = ibm::weights_1d(kernel_, x_[3 * v + 2], wz) - blk.lo[2];
+      const double* wx = &blk.weights[12 * v];
+      const double* wy = wx + 4;
+      const double* wz = wx + 8;
+      const std::int64_t fi = blk.first[3 * v], fj = blk.first[3 * v + 1], fk = blk.first[3 * v + 2];
       double acc[3] = {0.0, 0.0, 0.0};
       for (int a = 0; a < w; ++a) {
         for (int bb = 0; bb < w; ++bb) {

@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -168,6 +169,59 @@ void Lattice<T>::node_macroscopic(std::int64_t idx, double& rho, double u[3]) co
   u[0] = (jx + 0.5 * double(F[0])) / rho;
   u[1] = (jy + 0.5 * double(F[1])) / rho;
   u[2] = (jz + 0.5 * double(F[2])) / rho;
+}
+
+template <class T>
+void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
+  // Odd parity reads node x - c_q: the line's end nodes (k = 0, nz - 1) wrap or meet a wall, so
+  // they take the general path; so do both parities' nodes when the line is too short to bother.
+  int a = k0, b = k0 + len;
+  if (odd_) {
+    while (a < b && a == 0) {
+      double rho;
+      node_macroscopic(line_index(i, j) + a, rho, u + 3 * (a - k0));
+      ++a;
+    }
+    while (b > a && b == nz_) {
+      double rho;
+      node_macroscopic(line_index(i, j) + b - 1, rho, u + 3 * (b - 1 - k0));
+      --b;
+    }
+  }
+  if (a >= b) return;
+  const T* src[Q];
+  for (int q = 0; q < Q; ++q) {
+    src[q] = odd_ ? f_.data() + opp(q) * stride_ + line_index(wrap_x(i - cx[q]), wrap_y(j - cy[q])) -
+                        cz[q]
+                  : f_.data() + q * stride_ + line_index(i, j);
+  }
+  const T* F = force_.data() + 3 * line_index(i, j);
+  constexpr int kChunk = 64;
+  for (int c0 = a; c0 < b; c0 += kChunk) {
+    const int m = std::min(kChunk, b - c0);
+    double drho[kChunk], jx[kChunk], jy[kChunk], jz[kChunk];
+    for (int k = 0; k < m; ++k) drho[k] = jx[k] = jy[k] = jz[k] = 0.0;
+    for (int q = 0; q < Q; ++q) {
+      const T* h = src[q] + c0;
+      const double ex = cx[q], ey = cy[q], ez = cz[q];
+#pragma omp simd
+      for (int k = 0; k < m; ++k) {
+        const double v = double(h[k]);
+        drho[k] += v;
+        jx[k] += ex * v;
+        jy[k] += ey * v;
+        jz[k] += ez * v;
+      }
+    }
+    for (int k = 0; k < m; ++k) {
+      const double rho = 1.0 + drho[k];
+      const T* f = F + 3 * (c0 + k);
+      double* out = u + 3 * (c0 + k - k0);
+      out[0] = (jx[k] + 0.5 * double(f[0])) / rho;
+      out[1] = (jy[k] + 0.5 * double(f[1])) / rho;
+      out[2] = (jz[k] + 0.5 * double(f[2])) / rho;
+    }
+  }
 }
 
 template <class T>

@@ -58,6 +58,11 @@ class Lattice {
   // Pre-collision density and force-corrected velocity u = (sum f c + F/2) / rho at one node,
   // whatever the storage parity.
   void node_macroscopic(std::int64_t idx, double& rho, double u[3]) const;
+  // The same velocity for the nodes k0 .. k0 + len - 1 of the z line (i, j), into u[3 * len]
+  // (0 <= k0, k0 + len <= nz): the IBM interpolation reads whole rows of its support block, and
+  // along a row the populations of each direction are contiguous, so this loop vectorises. Each
+  // node sums its directions in the order of node_macroscopic.
+  void line_velocity(int i, int j, int k0, int len, double* u) const;
   void macroscopic(double* rho, double* u) const;
 
   std::int64_t time_step() const { return time_step_; }

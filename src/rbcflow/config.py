@@ -114,6 +114,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         # Unit and range depend on the setup, see LOAD_STRENGTH.
         "strength": Key("quantity", default=None, doc="force (stretch) or rate gdot (flows)"),
         "fraction": _q("", 0.05, 0.0, 0.5, True, True, doc="eps, forced vertex fraction per end"),
+        "far_field": Key(
+            "choice",
+            default="instant",
+            choices=("instant", "diffuse"),
+            doc="flows: undisturbed flow set at switch-on and removed at release (Stokes limit), "
+            "or built up by the walls / body force",
+        ),
     },
     "box": {
         "size": Key("length3", "m", default=None, doc="box edge lengths (x, y, z)"),
@@ -206,6 +213,7 @@ class LoadConfig:
     strength: float
     fraction: float
     unit: str  # SI unit of strength: "N" or "1/s"
+    far_field: str = "instant"  # "instant" | "diffuse" (flows only)
 
 
 @dataclass(frozen=True)
@@ -486,7 +494,12 @@ def parse_config(
         default = SCHEMA["load"]["fraction"].default
         if load_values["fraction"] != default:
             chk.fail("load.fraction", sections["load"]["fraction"], "only used by setup = stretch")
-    load = LoadConfig(strength=strength, fraction=load_values["fraction"], unit=unit)
+    load = LoadConfig(
+        strength=strength,
+        fraction=load_values["fraction"],
+        unit=unit,
+        far_field=load_values["far_field"],
+    )
 
     size = resolve("box")["size"] or DEFAULT_BOX[setup]
     box = BoxConfig(size=tuple(float(s) for s in size))  # type: ignore[arg-type]

@@ -249,6 +249,32 @@ class Fluid:
             )
         return status
 
+    def add_velocity(self, du: np.ndarray) -> None:
+        """Superpose the velocity field du (nx, ny, nz, 3), lattice units, on the fluid: every
+        node's populations move by f_eq(rho, u + du) - f_eq(rho, u), with u the force-corrected
+        velocity the collision uses. Density and the non-equilibrium part stay as they are, the
+        momentum grows by rho du. Used to switch a load's far-field flow on or off at once, as
+        the Stokes limit does (rbcflow.simulation)."""
+        du = np.asarray(du, dtype=float)
+        if du.shape != (*self.shape, 3):
+            raise ConfigError("du", f"shape {du.shape}", f"the lattice shape {(*self.shape, 3)}")
+        if not np.all(np.isfinite(du)):
+            raise ConfigError("du", "non-finite", "a finite velocity field")
+        f = self.populations()
+        rho, u = self.macroscopic()
+        v = u + du
+        mach = float(np.sqrt((v**2).sum(axis=-1)).max()) / CS
+        if mach > MACH_SETTING_LIMIT:
+            raise ConfigError("added velocity", f"Mach {mach:.3g}", "lattice Mach <= 0.1")
+        cu = np.einsum("qa,xyza->qxyz", C.astype(float), u)
+        cv = np.einsum("qa,xyza->qxyz", C.astype(float), v)
+        u2 = (u**2).sum(axis=-1)
+        v2 = (v**2).sum(axis=-1)
+        f += (W[:, None, None, None] * rho) * (
+            3.0 * (cv - cu) + 4.5 * (cv**2 - cu**2) - 1.5 * (v2 - u2)
+        )
+        self.core.set_populations(np.ascontiguousarray(f))
+
     def populations(self) -> np.ndarray:
         """Canonical populations f_q(x), shape (19, nx, ny, nz), float64, whatever the parity."""
         f = np.empty((Q, *self.shape))

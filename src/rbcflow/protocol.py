@@ -163,8 +163,10 @@ class Protocol:
         self.crit = crit
         self.state = state if state is not None else ProtocolState()
         self.oscillating = sim.cfg.setup == "shear"
+        # a fresh run switches the load on now; a resumed one only restores it
+        fresh = not self.state.samples
         if self.state.phase == "loading":
-            sim.set_load(True)
+            sim.set_load(True, switch=fresh)
         else:
             sim.set_load(False)
         # per-phase (t, D) columns, kept alongside the sample rows so that each check costs
@@ -220,7 +222,7 @@ class Protocol:
                 st.loading = PhaseResult(steady, "steady" if steady else "max_load_time", t[-1])
                 st.release_time_s = float(t[-1])
                 st.phase = "relaxation"
-                self.sim.set_load(False)
+                self.sim.set_load(False, switch=True)
                 # the last loading sample is also the first relaxation sample (t = 0, D = D_av)
                 self._append({**row, "phase": "relaxation"})
         elif st.phase == "relaxation":

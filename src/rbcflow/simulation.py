@@ -34,9 +34,13 @@ EDGE_RANGE = (0.4, 2.0)
 # Volume drift beyond which a run is stopped as broken (the paper's membrane conserves volume).
 MAX_VOLUME_CHANGE = 0.10
 # Explicit IBM coupling: the stiffest membrane modulus (kalpha, or the SLS spring k' when there is
-# membrane viscosity) over the lattice viscosity must stay below this. Measured at R = 6 with
-# mu_m = 1.59e-7 N s/m: stable at 0.8 and 2.0, unstable (Mach > 0.3 within 3000 steps) at 8.
-MAX_MEMBRANE_STIFFNESS = 3.0
+# membrane viscosity) over the lattice viscosity must stay below a bound that grows with the kernel
+# width (a wider kernel filters the mesh-scale modes that go unstable first). Measured with the
+# stretching example (R = 8, n = 8, mu_m = 1.59e-7 N s/m, 15 000 steps of loading, k' varied;
+# docs/validation.md): peskin2 stable at 6, unstable at 7 and 8; peskin3 stable at 12, unstable at
+# 16; peskin4 stable at 24, unstable at 48 (and D wrong at 32). The bounds keep a factor 2 below the
+# largest stable value.
+MAX_MEMBRANE_STIFFNESS = {"peskin2": 3.0, "peskin3": 6.0, "peskin4": 12.0}
 
 
 @dataclass(frozen=True)
@@ -167,12 +171,14 @@ class Simulation:
         u = self.units
         v = self.load.max_velocity(self.box, self.x_rest_m, self.triangles)
         check_mach(u.velocity(v), "load.strength", self.cfg.load.strength)
-        # the shortest elastic time: with the small-strain shear modulus of the chosen Skalak
-        # form (kS/3 for the paper's form, kS for Barthes-Biesel; docs/membrane.md)
+        # The cell's response time: the fluid's and the membrane's dissipation against the
+        # small-strain shear modulus of the chosen Skalak form (kS/3 for the paper's form, kS for
+        # Barthes-Biesel; docs/membrane.md), (mu_out r + mu_m) / G; the load's own time 1/gdot
+        # where the load is a flow (docs/units.md).
         shear_modulus = self.cfg.cell.kS / (3.0 if self.cfg.cell.skalak_form == "paper" else 1.0)
-        t_el = self.cfg.fluid.mu_out * self.cfg.cell.radius / shear_modulus
+        t_cell = (self.cfg.fluid.mu_out * self.cfg.cell.radius + self.cfg.cell.mu_m) / shear_modulus
         rate = self.load.rate_scale()
-        t_min = min(t_el, 1.0 / rate) if rate > 0 else t_el
+        t_min = min(t_cell, 1.0 / rate) if rate > 0 else t_cell
         self.inertia = inertia_report(
             u, self.cfg.cell.radius, self.cfg.fluid.mu_out, min(self.box.size_m), t_min
         )
@@ -184,14 +190,16 @@ class Simulation:
             stiff["cell.kprime_ratio"] = cell.kprime
         name, modulus = max(stiff.items(), key=lambda kv: kv[1])
         self.stiffness = u.surface_modulus(modulus) / mu_lat
-        if self.stiffness > MAX_MEMBRANE_STIFFNESS:
+        bound = MAX_MEMBRANE_STIFFNESS[self.cfg.numerics.ibm_kernel]
+        if self.stiffness > bound:
             value = cell.kprime_ratio if name == "cell.kprime_ratio" else modulus
             raise ConfigError(
                 name,
                 value,
                 f"makes the membrane too stiff for the explicit coupling at this lattice and "
                 f"time acceleration: modulus/mu = {self.stiffness:.3g} in lattice units (> "
-                f"{MAX_MEMBRANE_STIFFNESS:g}); lower numerics.time_acceleration or "
+                f"{bound:g} with the {self.cfg.numerics.ibm_kernel} kernel); lower "
+                "numerics.time_acceleration or "
                 "cell.kprime_ratio, or raise numerics.radius_lattice",
             )
         tau_in = u.tau(self.cfg.fluid.mu_in)
@@ -212,9 +220,18 @@ class Simulation:
             lo, hi = 0 * lo, 0 * hi
         return {"lower": tuple(lo), "upper": tuple(hi)}
 
-    def set_load(self, on: bool) -> None:
-        """Switch the load on (loading) or off (relaxation)."""
+    def set_load(self, on: bool, switch: bool = False) -> None:
+        """Put the load on (loading) or off (relaxation).
+
+        ``switch`` marks the actual switching instant (t = 0 of the loading, the release); with
+        load.far_field = "instant" the load's undisturbed flow is then added to (removed from)
+        the fluid, as it appears (vanishes) at once in the Stokes limit. Without it (a resumed
+        run restoring its state) only the boundary conditions and forces are set.
+        """
         u = self.units
+        far = self.load.far_field_velocity(self.box)
+        if switch and far is not None and self.cfg.load.far_field == "instant":
+            self.fluid.add_velocity((1.0 if on else -1.0) * u.velocity(1.0) * far)
         fext = self.solver.external_forces
         forces = self.load.vertex_forces(self.x_rest_m, self.triangles)
         fext[...] = 0.0 if (forces is None or not on) else u.force(1.0) * forces

@@ -73,6 +73,13 @@ class Load(ABC):
         Inside the cell the solver multiplies it by the local viscosity ratio."""
         return None
 
+    def far_field_velocity(self, box: Box) -> np.ndarray | None:
+        """The undisturbed flow the load drives in the box without a cell (m/s, box.shape + (3,)),
+        or None for a load that is not a flow. In the Stokes limit it appears and vanishes with
+        the load; the lattice would otherwise build it up by viscous diffusion over a time that
+        grows with the time acceleration (docs/units.md)."""
+        return None
+
     def vertex_forces(self, x_rest: np.ndarray, triangles: np.ndarray) -> np.ndarray | None:
         """Forces (N) on the membrane vertices, shape (nv, 3), or None."""
         return None

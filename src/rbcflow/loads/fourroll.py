@@ -35,6 +35,17 @@ class FourRoll(Load):
         f[..., 1] = (-amp * np.cos(k * x) * np.sin(k * y))[:, :, None]
         return f
 
+    def far_field_velocity(self, box: Box) -> np.ndarray:
+        # the steady homogeneous-fluid solution of mu lap u = -F: u = F / (2 mu k^2)
+        k = 2.0 * math.pi / box.size_m[0]
+        x = box.node_coordinates_m(0)[:, None]
+        y = box.node_coordinates_m(1)[None, :]
+        amp = self.strength / k
+        u = np.zeros((*box.shape, 3))
+        u[..., 0] = (amp * np.sin(k * x) * np.cos(k * y))[:, :, None]
+        u[..., 1] = (-amp * np.cos(k * x) * np.sin(k * y))[:, :, None]
+        return u
+
     def sigma(self, x_rest: np.ndarray, triangles: np.ndarray) -> float:
         return self.mu_out * self.strength
 

@@ -27,6 +27,13 @@ class Shear(Load):
         u = 0.5 * self.strength * box.size_m[2]
         return np.array([-u, 0.0, 0.0]), np.array([u, 0.0, 0.0])
 
+    def far_field_velocity(self, box: Box) -> np.ndarray:
+        # Couette flow between the walls: u_x = gdot (z - Lz/2)
+        u = np.zeros((*box.shape, 3))
+        z = box.node_coordinates_m(2) - 0.5 * box.size_m[2]
+        u[..., 0] = (self.strength * z)[None, None, :]
+        return u
+
     def sigma(self, x_rest: np.ndarray, triangles: np.ndarray) -> float:
         return 2.0 * self.strength * self.mu_out
 

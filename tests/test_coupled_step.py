@@ -1,0 +1,120 @@
+"""The coupled step's own IBM (support block, cached weights, slab-parallel spreading, row-wise
+velocities) against the direct per-vertex functions of rbcflow.ibm, and its bits against the
+thread count."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rbcflow import _core
+from rbcflow.config import load_config
+from rbcflow.ibm import interpolate_velocity, spread_forces
+from rbcflow.simulation import Simulation
+
+SMALL = ["numerics.radius_lattice=5", "numerics.mesh_frequency=5", "cell.mu_m=1.59e-7 N s/m"]
+
+
+def _sim(setup: str, kernel: str, strength: str) -> Simulation:
+    cfg = load_config(
+        None,
+        [
+            *SMALL,
+            f"setup={setup}",
+            f"load.strength={strength}",
+            f"numerics.ibm_kernel={kernel}",
+            "numerics.time_acceleration=10",
+        ],
+    )
+    sim = Simulation(cfg)
+    sim.set_load(True)
+    return sim
+
+
+CASES = [
+    ("stretch", "peskin4", "35 pN"),
+    ("stretch", "peskin2", "35 pN"),
+    ("shear", "peskin3", "50 1/s"),  # walls in z
+    ("fourroll", "peskin4", "50 1/s"),  # body force
+]
+
+
+@pytest.mark.parametrize("setup,kernel,strength", CASES)
+def test_block_spreading_and_interpolation_match_direct_ibm(setup, kernel, strength) -> None:
+    sim = _sim(setup, kernel, strength)
+    sim.advance(41)  # odd AA parity after the last step
+    walls = sim.load.wall_velocities(sim.box) is not None
+    X = np.asarray(sim.solver.positions)
+    U = np.asarray(sim.solver.vertex_velocities)
+    x_old = X - U  # the positions of the last step's spreading and interpolation
+    F = np.asarray(sim.solver.vertex_forces)
+    _, u = sim.fluid.macroscopic()
+    U_ref = interpolate_velocity(x_old, u, kernel=kernel, periodic_z=not walls)
+    # x_old = X - U rounds: allow a few ulps of position times the velocity gradient
+    err_u = float(np.max(np.abs(U - U_ref)) / np.max(np.abs(U_ref)))
+    print(f"{setup} {kernel}: interpolation rel. error {err_u:.2e}")
+    assert err_u < 1e-12
+    # The force field holds background + this step's spread forces.
+    body = np.zeros((*sim.box.shape, 3))
+    b = sim.load.body_force(sim.box)
+    if b is not None:
+        phase = np.asarray(sim.fluid.phase)
+        scale = np.where(phase == 1, sim.cfg.fluid.viscosity_ratio, 1.0)[..., None]
+        body = scale * sim.units.force_density(1.0) * b.reshape(body.shape)
+    ref = body.copy()
+    spread_forces(x_old, F, ref, kernel=kernel, periodic_z=not walls)
+    got = np.asarray(sim.fluid.force)
+    err_f = float(np.max(np.abs(got - ref)) / np.max(np.abs(ref - body)))
+    print(f"{setup} {kernel}: spreading rel. error {err_f:.2e}")
+    assert err_f < 1e-12
+    # total spread force equals the total vertex force (a conservation law of the kernel)
+    assert np.allclose((got - body).sum(axis=(0, 1, 2)), F.sum(axis=0), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("setup,kernel,strength", CASES[:1] + CASES[2:3])
+def test_coupled_steps_are_bit_identical_for_any_thread_count(setup, kernel, strength) -> None:
+    before = _core.max_threads()
+    out = []
+    try:
+        for threads in (1, 2, 3):
+            _core.set_threads(threads)
+            sim = _sim(setup, kernel, strength)
+            sim.advance(60)
+            out.append((np.array(sim.solver.positions), np.array(sim.fluid.force)))
+    finally:
+        _core.set_threads(before)
+    for x, f in out[1:]:
+        assert np.array_equal(x, out[0][0])
+        assert np.array_equal(f, out[0][1])
+
+
+@pytest.mark.parametrize("setup", ["shear", "fourroll"])
+def test_switching_a_flow_sets_and_removes_its_far_field(setup) -> None:
+    ov = [*SMALL, f"setup={setup}", "load.strength=50 1/s", "numerics.time_acceleration=10"]
+    sim = Simulation(load_config(None, ov))
+    far = sim.units.velocity(1.0) * sim.load.far_field_velocity(sim.box)
+    sim.set_load(True)  # restoring a state (resume): the fluid is left alone
+    # (the velocity is force-corrected: the four-roll body force shows as F/2 at rest)
+    u0 = sim.fluid.velocity()
+    assert np.abs(u0).max() < 1e-2 * np.abs(far).max()
+    sim.set_load(True, switch=True)
+    np.testing.assert_allclose(sim.fluid.velocity() - u0, far, rtol=0, atol=1e-15)
+    sim.advance(20)
+    # away from the cell the far field is a steady solution of the lattice as well
+    u = sim.fluid.velocity()
+    edge = (slice(0, 2), slice(None), slice(None))
+    err = np.abs(u[edge] - far[edge]).max() / np.abs(far).max()
+    print(f"{setup}: far field after 20 steps, rel. deviation at the box edge {err:.2e}")
+    assert err < 2e-2
+    rho = sim.fluid.density()[..., None]
+    f_on = np.array(sim.fluid.force)
+    sim.set_load(False, switch=True)
+    # the force-corrected velocity also loses F/2 of the body force switched off with the load
+    shift = (f_on - np.asarray(sim.fluid.force)) / (2 * rho)
+    np.testing.assert_allclose(sim.fluid.velocity(), u - far - shift, rtol=0, atol=1e-15)
+    # the old behaviour on request: the flow develops from rest
+    sim = Simulation(load_config(None, [*ov, "load.far_field=diffuse"]))
+    sim.set_load(True)
+    u0 = sim.fluid.velocity()
+    sim.set_load(True, switch=True)
+    assert np.array_equal(sim.fluid.velocity(), u0)
