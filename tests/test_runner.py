@@ -563,3 +563,50 @@ def test_fourroll_end_to_end(tmp_path: Path) -> None:
     t_el = 1.2e-3 * 3.91e-6 / 5.3e-6
     for key in ("t_L", "t_R"):
         assert 0.1 * t_el < s[key] < 20 * t_el, key
+
+
+# A tiny shear run whose loading (1 ms, ~750 steps) ends within the first few tenths of a wall
+# second, so that the first checkpoint (1 s) falls in its relaxation (~2 s), after the far-field
+# flow was taken off.
+SHEAR_TINY = [
+    str(Path(__file__).parents[1] / "examples" / "shear.toml"),
+    *[
+        a
+        for s in (
+            "numerics.radius_lattice=4",
+            "numerics.mesh_frequency=4",
+            "numerics.time_acceleration=10",
+            'load.strength="120 1/s"',
+            "cell.mu_m=0",
+            'protocol.max_load_time="1 ms"',
+            'protocol.max_relax_time="12 ms"',
+            'protocol.sample_interval="20 us"',
+            "output.snapshot_interval=0",
+            "output.fluid_output=none",
+            "output.checkpoint_interval=1.0",
+            'box.size=["16 um", "12 um", "16 um"]',
+        )
+        for a in ("--set", s)
+    ],
+]
+
+
+def test_flow_resume_after_the_release_is_bit_identical(tmp_path: Path) -> None:
+    """The far field is switched at the real switching instants only: a shear run interrupted
+    in its relaxation and resumed gives the bits of the uninterrupted run."""
+    ref = tmp_path / "ref"
+    res = rbcflow_run("run", "--no-progress", "--out", str(ref), *SHEAR_TINY)
+    assert res.returncode == 0, res.stderr
+    out = tmp_path / "run"
+    proc = start_run("run", "--no-progress", "--out", str(out), *SHEAR_TINY)
+    wait_for(out / "checkpoints" / "checkpoint.npz", proc)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGINT
+    phases = set(TimeSeries.load(out / "timeseries.csv").column("phase"))
+    assert "relaxation" in phases, phases  # interrupted after the release
+    res = rbcflow_run("run", "--no-progress", "--resume", str(out))
+    assert res.returncode == 0, res.stderr
+    a, b = summary(out), summary(ref)
+    assert comparable(a) == comparable(b)
+    assert (out / "timeseries.csv").read_bytes() == (ref / "timeseries.csv").read_bytes()
