@@ -4,11 +4,14 @@ thread count."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from rbcflow import _core
 from rbcflow.config import load_config
+from rbcflow.errors import ConfigError
 from rbcflow.ibm import interpolate_velocity, spread_forces
 from rbcflow.simulation import Simulation
 
@@ -118,3 +121,17 @@ def test_switching_a_flow_sets_and_removes_its_far_field(setup) -> None:
     u0 = sim.fluid.velocity()
     sim.set_load(True, switch=True)
     assert np.array_equal(sim.fluid.velocity(), u0)
+
+
+def test_stiffness_bound_depends_on_the_kernel() -> None:
+    # the stretching example at a = 60: k'/mu = 5.4, inside peskin4's bound of 12 (measured
+    # stable to 24) but past peskin2's 3 (measured unstable from 7); the refusal names the
+    # setting and the largest a that passes, and that a passes
+    example = Path(__file__).parents[1] / "examples" / "stretch.toml"
+    assert Simulation(load_config(example)).stiffness == pytest.approx(5.4, rel=1e-3)
+    with pytest.raises(ConfigError, match=r"cell\.kprime_ratio.*peskin2.*at most 33\)"):
+        Simulation(load_config(example, ["numerics.ibm_kernel=peskin2"]))
+    sim = Simulation(
+        load_config(example, ["numerics.ibm_kernel=peskin2", "numerics.time_acceleration=33"])
+    )
+    assert sim.stiffness <= 3.0

@@ -3,7 +3,14 @@ import math
 import pytest
 
 from rbcflow.errors import ConfigError
-from rbcflow.units import CS2, LatticeUnits, check_mach, inertia_report
+from rbcflow.units import (
+    CS2,
+    LatticeUnits,
+    check_inertia,
+    check_mach,
+    inertia_report,
+    max_time_acceleration,
+)
 
 R_CELL = 3.91e-6
 MU_OUT = 1.2e-3
@@ -69,6 +76,20 @@ def test_inertia_grows_with_acceleration():
     assert r10.reynolds_particle == pytest.approx(10 * r1.reynolds_particle, rel=1e-12)
     # rho r^2 / (mu t): 1000 * 3.91e-6^2 / (1.2e-3 * 1e-3) = 0.01274
     assert r1.reynolds_particle == pytest.approx(1000 * R_CELL**2 / (MU_OUT * 1e-3), rel=1e-12)
+
+
+def test_inertia_refusal_names_the_largest_allowed_acceleration():
+    # Re_p = 0.01274 a here: a = 20 is refused, the message says 7, and 7 passes, 8 does not
+    report = inertia_report(units(20.0), R_CELL, MU_OUT, 12e-6, 1e-3)
+    with pytest.raises(ConfigError, match="at most 7$"):
+        check_inertia(report)
+    assert max_time_acceleration(report) == pytest.approx(0.1 / 0.01274, rel=1e-3)
+    check_inertia(inertia_report(units(7.0), R_CELL, MU_OUT, 12e-6, 1e-3))
+    with pytest.raises(ConfigError):
+        check_inertia(inertia_report(units(8.0), R_CELL, MU_OUT, 12e-6, 1e-3))
+    # a load faster than the Stokes regime allows at any a
+    with pytest.raises(ConfigError, match="even a = 1"):
+        check_inertia(inertia_report(units(1.0), R_CELL, MU_OUT, 12e-6, 1e-5))
 
 
 @pytest.mark.parametrize(

@@ -199,7 +199,8 @@ class Simulation:
                 f"makes the membrane too stiff for the explicit coupling at this lattice and "
                 f"time acceleration: modulus/mu = {self.stiffness:.3g} in lattice units (> "
                 f"{bound:g} with the {self.cfg.numerics.ibm_kernel} kernel); lower "
-                "numerics.time_acceleration or "
+                f"numerics.time_acceleration (to at most "
+                f"{math.floor(u.time_acceleration * bound / self.stiffness):g}) or "
                 "cell.kprime_ratio, or raise numerics.radius_lattice",
             )
         tau_in = u.tau(self.cfg.fluid.mu_in)

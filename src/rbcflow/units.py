@@ -176,20 +176,35 @@ def inertia_report(
     return InertiaReport(re_p, diff, t_min_s, units.time_acceleration)
 
 
+def max_time_acceleration(report: InertiaReport) -> float:
+    """The largest a both inertia measures allow (each grows linearly with a)."""
+    a = report.time_acceleration
+    return min(
+        a * MAX_PARTICLE_REYNOLDS / report.reynolds_particle,
+        a * MAX_DIFFUSION_RATIO / report.diffusion_ratio,
+    )
+
+
 def check_inertia(report: InertiaReport) -> None:
+    a_max = math.floor(max_time_acceleration(report))
+    hint = (
+        f"lower it to at most {a_max:g}"
+        if a_max >= 1
+        else "even a = 1 is past the bound: the load is outside the Stokes regime of the model"
+    )
     if report.reynolds_particle > MAX_PARTICLE_REYNOLDS:
         raise ConfigError(
             "numerics.time_acceleration",
             report.time_acceleration,
             f"gives particle Reynolds number {report.reynolds_particle:.3g} > "
-            f"{MAX_PARTICLE_REYNOLDS} (shortest time scale {report.t_min_s:.3g} s); lower it",
+            f"{MAX_PARTICLE_REYNOLDS} (shortest time scale {report.t_min_s:.3g} s); {hint}",
         )
     if report.diffusion_ratio > MAX_DIFFUSION_RATIO:
         raise ConfigError(
             "numerics.time_acceleration",
             report.time_acceleration,
             f"gives viscous diffusion time across the box {report.diffusion_ratio:.3g} x the "
-            f"shortest time scale {report.t_min_s:.3g} s (> {MAX_DIFFUSION_RATIO}); lower it",
+            f"shortest time scale {report.t_min_s:.3g} s (> {MAX_DIFFUSION_RATIO}); {hint}",
         )
 
 
