@@ -48,6 +48,27 @@ def test_kernel_moments(kernel):
     assert np.all(ibm.phi(kernel, np.linspace(-3, 3, 601)) >= 0.0)
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_spread_weights_are_the_kernel(kernel):
+    # the solver computes the 1D weights of a support in closed form (one square root per axis);
+    # they must be phi(x - node) products, at random offsets and at the branch points
+    rng = np.random.default_rng(11)
+    offsets = np.concatenate([rng.random(40), [0.0, 0.5, 0.25, 1 - 1e-12]])
+    w = ibm.kernel_width(kernel)
+    for f in offsets:
+        X = np.array([[8.0 + f, 8.0 + 0.37, 8.0 - f]])
+        field = np.zeros((16, 16, 16, 3))
+        ibm.spread_forces(X, np.array([[1.0, 0.0, 0.0]]), field, kernel=kernel)
+        nodes = np.arange(16.0)
+        ref = (
+            ibm.phi(kernel, X[0, 0] - nodes)[:, None, None]
+            * ibm.phi(kernel, X[0, 1] - nodes)[None, :, None]
+            * ibm.phi(kernel, X[0, 2] - nodes)[None, None, :]
+        )
+        np.testing.assert_allclose(field[..., 0], ref, rtol=0, atol=2e-16)
+        assert np.count_nonzero(ref) <= w**3
+
+
 def test_kernel_square_sums_and_even_odd_condition():
     rng = np.random.default_rng(2)
     r = rng.uniform(-2.0, 2.0, 2000)

@@ -62,10 +62,39 @@ inline std::int64_t support_first(Kernel k, double x) {
 }
 
 // The 1D weights of one coordinate: w[m] = phi(x - (first + m)), m < width. Returns first.
+// Every step evaluates them for each vertex and axis, so they come in closed form: the nodes of
+// one support sit at distances t + integer from x, and for the 3- and 4-point kernels all their
+// branches share one square root (1 - 3t^2, resp. 1 + 4t - 4t^2). Equal to phi() to rounding
+// (tests/test_ibm.py).
 inline std::int64_t weights_1d(Kernel k, double x, double* w) {
   const std::int64_t first = support_first(k, x);
-  const int n = kernel_width(k);
-  for (int m = 0; m < n; ++m) w[m] = phi(k, x - static_cast<double>(first + m));
+  switch (k) {
+    case Kernel::Peskin2: {
+      const double t = x - static_cast<double>(first);  // in [0, 1)
+      w[0] = 1.0 - t;
+      w[1] = t;
+      break;
+    }
+    case Kernel::Peskin3: {
+      const double t = x - static_cast<double>(first + 1);  // in [-1/2, 1/2)
+      const double s = 1.0 - 3.0 * t * t;
+      const double q = std::sqrt(s > 0.0 ? s : 0.0);
+      w[0] = (2.0 - 3.0 * t - q) / 6.0;  // distance 1 + t
+      w[1] = (1.0 + q) / 3.0;            // distance |t|
+      w[2] = (2.0 + 3.0 * t - q) / 6.0;  // distance 1 - t
+      break;
+    }
+    case Kernel::Peskin4: {
+      const double t = x - static_cast<double>(first + 1);  // in [0, 1)
+      const double s = 1.0 + 4.0 * t - 4.0 * t * t;
+      const double q = std::sqrt(s > 0.0 ? s : 0.0);
+      w[0] = (3.0 - 2.0 * t - q) / 8.0;  // distance 1 + t
+      w[1] = (3.0 - 2.0 * t + q) / 8.0;  // distance t
+      w[2] = (1.0 + 2.0 * t + q) / 8.0;  // distance 1 - t
+      w[3] = (1.0 + 2.0 * t - q) / 8.0;  // distance 2 - t
+      break;
+    }
+  }
   return first;
 }
 
