@@ -135,3 +135,32 @@ def test_stiffness_bound_depends_on_the_kernel() -> None:
         load_config(example, ["numerics.ibm_kernel=peskin2", "numerics.time_acceleration=33"])
     )
     assert sim.stiffness <= 3.0
+
+
+@pytest.mark.parametrize(
+    "setup,strength,mu_m,form,expected",
+    [
+        # (mu_out r + mu_m) / G with G = kS/3 (paper form) or kS (Barthes-Biesel)
+        ("stretch", "35 pN", 0.0, "paper", 1.2e-3 * 3.91e-6 / (5.3e-6 / 3)),
+        ("stretch", "35 pN", 1.59e-7, "paper", (1.2e-3 * 3.91e-6 + 1.59e-7) / (5.3e-6 / 3)),
+        ("stretch", "35 pN", 1.59e-7, "barthes-biesel", (1.2e-3 * 3.91e-6 + 1.59e-7) / 5.3e-6),
+        # flows: 1/gdot when shorter
+        ("shear", "41.7 1/s", 1.59e-7, "paper", 1 / 41.7),
+        ("shear", "41.7 1/s", 0.0, "paper", 1.2e-3 * 3.91e-6 / (5.3e-6 / 3)),
+    ],
+)
+def test_inertia_time_scale_is_the_cell_response_time(setup, strength, mu_m, form, expected):
+    cfg = load_config(
+        None,
+        [
+            *SMALL[:2],
+            f"setup={setup}",
+            f"load.strength={strength}",
+            f"cell.mu_m={mu_m}",
+            f"cell.skalak_form={form}",
+            "numerics.time_acceleration=1",
+        ],
+    )
+    rep = Simulation(cfg).inertia
+    assert rep.t_min_s == pytest.approx(expected, rel=1e-12)
+    assert rep.reynolds_particle == pytest.approx(1e3 * 3.91e-6**2 / (1.2e-3 * expected), rel=1e-9)
