@@ -137,6 +137,29 @@ def test_stiffness_bound_depends_on_the_kernel() -> None:
     assert sim.stiffness <= 3.0
 
 
+def test_stiffness_bound_uses_the_elastic_laws_area_modulus() -> None:
+    # mu_m = 0: the stiffest modulus is the law's small-strain area modulus K, kS + 2 kalpha for
+    # Barthes-Biesel and a third of it for the printed form (docs/membrane.md); at the same a
+    # the printed form's stiffness is a third, and the refusal names cell.kalpha
+    base = [*SMALL[:2], "cell.mu_m=0", "load.strength=35 pN", "numerics.ibm_kernel=peskin2"]
+    bb = Simulation(load_config(None, [*base, "numerics.time_acceleration=1"]))
+    paper = Simulation(
+        load_config(None, [*base, "numerics.time_acceleration=1", "cell.skalak_form=paper"])
+    )
+    assert paper.stiffness == pytest.approx(bb.stiffness / 3, rel=1e-12)
+    u = bb.units
+    k_area = 5.3e-6 + 2 * 50 * 5.3e-6
+    assert bb.stiffness == pytest.approx(
+        u.surface_modulus(k_area) / u.dynamic_viscosity(1.2e-3), rel=1e-12
+    )
+    # kalpha raised until the Barthes-Biesel K passes peskin2's bound of 3 at a = 1
+    ratio = (101 * 3.5 / bb.stiffness - 1) / 2
+    with pytest.raises(ConfigError, match=r"cell\.kalpha.*peskin2"):
+        Simulation(
+            load_config(None, [*base, "numerics.time_acceleration=1", f"cell.kalpha_ratio={ratio}"])
+        )
+
+
 @pytest.mark.parametrize(
     "setup,strength,mu_m,form,expected",
     [

@@ -1,6 +1,8 @@
 """Membrane forces: every validation check of `rbcflow validate membrane` plus determinism,
 state handling and bad input. Each check prints its measured number."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -144,3 +146,28 @@ def test_bench_runs_and_reports_positive_times():
 @pytest.mark.slow
 def test_full_validation():
     _assert_records(vm.run_checks(quick=False))
+
+
+def test_default_law_has_shear_modulus_kS():
+    # the package default (MODEL.md section 5): the run configuration and the membrane model
+    # both default to Barthes-Biesel, and its small-strain shear modulus, measured on a patch
+    # under pure shear (Green strain +-e, Richardson over e = 1e-4 and 5e-5), is kS itself
+    from rbcflow.config import default_config
+
+    assert default_config().cell.skalak_form == "barthes-biesel"
+    assert MembraneParams().skalak_form == "barthes-biesel"
+    pts, tri = vm._patch()
+    core = vm._patch_core(pts, tri, kS=vm.KS, kalpha=vm.KALPHA, kB=0.0)  # form left default
+    f = np.empty_like(pts)
+
+    def w(e: float) -> float:
+        u = np.diag([math.sqrt(1 + 2 * e), math.sqrt(1 - 2 * e), 1.0])
+        return core.elastic_forces(np.ascontiguousarray(pts @ u.T), f)[0]
+
+    def modulus(e: float) -> float:
+        return 0.5 * (w(e) + w(-e)) / (2 * e * e)
+
+    mu = (4 * modulus(5e-5) - modulus(1e-4)) / 3
+    print(f"default law: shear modulus {mu:.6e} N/m, kS = {vm.KS:.6e} N/m")
+    assert mu == pytest.approx(vm.KS, rel=1e-7)
+    assert mu == pytest.approx(3 * MembraneParams(skalak_form="paper").shear_modulus(), rel=1e-12)

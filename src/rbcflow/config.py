@@ -105,9 +105,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "kprime_ratio": _q("", 300.0, 0.0, 1e6, lo_open=True, doc="c in k' = c kS (SLS spring)"),
         "skalak_form": Key(
             "choice",
-            default="paper",
-            choices=("paper", "barthes-biesel", "neo-hookean"),
-            doc="in-plane elastic energy",
+            default="barthes-biesel",
+            choices=("barthes-biesel", "paper", "neo-hookean"),
+            doc="in-plane elastic energy (barthes-biesel: shear modulus kS; paper: kS/3)",
         ),
     },
     "load": {
@@ -570,8 +570,8 @@ def _check_cell_fits(
 DEFAULT_TOML = """\
 # Embedded default of `rbcflow run`: optical-tweezers stretching of a coarse cell (R = 6,
 # 720 triangles) with F = 35 pN and no membrane viscosity (mu_m = 0, the first of the paper's
-# four values), accelerated 20 times (docs/units.md: t_L and t_R move by < 0.3 % from a = 2
-# to a = 20). A few minutes on two cores.
+# four values), accelerated 6 times, the most the particle-Reynolds bound allows for the
+# cell's response time mu_out r / kS = 0.885 ms (docs/units.md). About a minute on two cores.
 setup = "stretch"
 
 [cell]
@@ -583,12 +583,12 @@ strength = "35 pN"
 [numerics]
 radius_lattice = 6
 mesh_frequency = 6
-time_acceleration = 20
+time_acceleration = 6
 
 [protocol]
-max_load_time = "80 ms"
-max_relax_time = "80 ms"
-sample_interval = "50 us"
+max_load_time = "40 ms"
+max_relax_time = "40 ms"
+sample_interval = "20 us"
 """
 
 

@@ -241,16 +241,20 @@ def time_ratio(fit_L: FitResult, fit_R: FitResult) -> tuple[float, float]:
     return ratio, abs(ratio) * math.sqrt((s_L / t_L) ** 2 + (s_R / t_R) ** 2)
 
 
-def fit_summary(fit_L: FitResult, fit_R: FitResult) -> dict[str, float | None]:
-    """The fitted quantities of summary.json; each uncertainty under the key ``<name>_err``."""
-    ratio, ratio_err = time_ratio(fit_L, fit_R)
+def fit_summary(fit_L: FitResult | None, fit_R: FitResult | None) -> dict[str, float | None]:
+    """The fitted quantities of summary.json; each uncertainty under the key ``<name>_err``.
+
+    A phase whose fit failed (``None``) gives None for its quantities and for t~; the other
+    phase's fit is still reported.
+    """
     out: dict[str, float | None] = {}
-    for name in ("t_L", "delta_L", "t_L_cos"):
-        out[name] = fit_L.values.get(name)
-        out[f"{name}_err"] = fit_L.errors.get(name)
-    for name in ("t_R", "delta_R"):
-        out[name] = fit_R.values[name]
-        out[f"{name}_err"] = fit_R.errors[name]
+    for fit, names in ((fit_L, ("t_L", "delta_L", "t_L_cos")), (fit_R, ("t_R", "delta_R"))):
+        for name in names:
+            out[name] = None if fit is None else fit.values.get(name)
+            out[f"{name}_err"] = None if fit is None else fit.errors.get(name)
+    ratio = ratio_err = None
+    if fit_L is not None and fit_R is not None:
+        ratio, ratio_err = time_ratio(fit_L, fit_R)
     out["t_ratio"] = ratio
     out["t_ratio_err"] = ratio_err
     return out

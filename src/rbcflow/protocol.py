@@ -5,17 +5,28 @@ of the shape observables is recorded and the phase criteria are checked. Phase s
 only at block boundaries, so a run resumed from a checkpoint (also taken at block boundaries)
 repeats the uninterrupted run step for step.
 
-Criteria (documented in docs/protocol.md):
-- loading is steady when the relative drift of D is small on the run's own time scale,
-  |dD/dt| t / D < steady_tolerance, with dD/dt the least-squares slope over the last window
-  (a fifth of the elapsed loading time, and for shear at least one period of the D
-  oscillation, 2 pi / gdot); for shear, additionally the oscillation (max - min) / (2 mean)
-  over that window must be below oscillation_tolerance. D_av is the mean D over the final window.
-- relaxation has decayed when D / D_av < relax_threshold, or when D stopped changing,
-  |dD/dt| t / D_av < steady_tolerance (a rest shape whose D is not exactly zero).
-- either phase also ends at its maximum time; the summary then flags it as not converged. A
-  loading stopped so takes D_av from the last sample (shear: the mean over the last fifth of the
-  phase), not from the steady window, which can reach back into the rise from rest.
+Criteria (documented in docs/protocol.md). Every test measures D against its distance from the
+rest value D_rest (D of the rest shape, the first loading sample), so that it means the same for a
+large and a small deformation:
+- loading is steady when D has stopped moving on the run's own time scale,
+  |dD/dt| t / (D - D_rest) < steady_tolerance, with dD/dt the least-squares slope over the last
+  window (a fifth of the elapsed loading time). For shear, D may also oscillate with the period
+  T = 2 pi / gdot of the membrane's tank-treading; the window then spans min(T, t/2) at least and
+  the oscillation's amplitude over it, bounded from the observed range V of D over a span S as
+  V / (1 - cos(pi min(S/T, 1))) (exact for a sinusoid of period T seen at its least favourable
+  phase; V / 2 once S >= T), must be below oscillation_tolerance x (D - D_rest). So a flat D ends
+  the loading without waiting two periods, and an oscillating one still has to show that it is
+  small. D_av is the mean D over the final window.
+- relaxation has decayed when (D - D_rest) / (D_av - D_rest) < relax_threshold, or when D has
+  stopped approaching its rest value, |dD/dt| t / (D_av - D) < steady_tolerance, the change
+  compared with the distance already travelled (a cell that settles at a residual deformation).
+  For an exponential decay this ratio is x / (e^x - 1), x = t / t_R: 1 at the release and below
+  1e-2 only after 6.6 t_R, later than the threshold's 4.6 t_R, so it can never end a slow
+  relaxation at its start.
+- either phase also ends at its maximum time; the summary then flags it as not converged and
+  still reports the fit. A loading stopped so takes D_av from the last sample (shear: the mean
+  over the last fifth of the phase), not from the steady window, which can reach back into the
+  rise from rest.
 """
 
 from __future__ import annotations
@@ -78,54 +89,92 @@ class Criteria:
     relax_threshold: float
     max_load_time: float
     max_relax_time: float
-    min_window_s: float  # shear: one period of the D oscillation, 2 pi / gdot; else 5 samples
+    min_window_s: float  # shortest window: five samples
+    oscillation_period_s: float = 0.0  # shear: period of the D oscillation, 2 pi / gdot; else 0
 
     @classmethod
     def for_run(cls, cfg: Any, sample_interval_s: float) -> Criteria:
         p = cfg.protocol
-        min_window = sample_interval_s * 5
+        period = 0.0
         if cfg.setup == "shear" and cfg.load.strength > 0:
             # The membrane tank-treads at about gdot/2 and the biconcave rest shape passes two
-            # rims per turn, so D oscillates with period about 2 pi / gdot: average over one.
-            min_window = max(min_window, 2 * math.pi / cfg.load.strength)
+            # rims per turn, so D oscillates with period about 2 pi / gdot.
+            period = 2 * math.pi / cfg.load.strength
         return cls(
             p.steady_tolerance,
             p.oscillation_tolerance,
             p.relax_threshold,
             p.max_load_time,
             p.max_relax_time,
-            min_window,
+            sample_interval_s * 5,
+            period,
         )
 
 
-def _window(t: np.ndarray, t_phase: float, min_window: float) -> np.ndarray:
-    width = max(WINDOW_FRACTION * t_phase, min_window)
+def _window(t: np.ndarray, width: float) -> np.ndarray:
     return t >= t[-1] - width
 
 
-def relative_drift(t: np.ndarray, d: np.ndarray, scale: float, min_window: float) -> float:
-    """|dD/dt| * t_phase / scale, with the slope fitted over the last window."""
-    t_phase = t[-1] - t[0]
-    sel = _window(t, t_phase, min_window)
-    if sel.sum() < 3 or t_phase <= 0 or scale <= 0:
-        return math.inf
-    slope = np.polyfit(t[sel] - t[sel][0], d[sel], 1)[0]
-    return abs(slope) * t_phase / scale
+def _slope(t: np.ndarray, d: np.ndarray) -> float:
+    # the least-squares line's slope in closed form: 12-25 times cheaper than polyfit's SVD
+    # (measured at 50-5000 points), and the check runs after every sample
+    tc = t - t.mean()
+    return float(np.dot(tc, d - d.mean()) / np.dot(tc, tc))
+
+
+class _Column:
+    """A growing float64 column with an O(1) amortised append and a view of what it holds."""
+
+    def __init__(self) -> None:
+        self._data = np.empty(1024)
+        self._n = 0
+
+    def append(self, value: float) -> None:
+        if self._n == len(self._data):
+            self._data = np.concatenate([self._data, np.empty(len(self._data))])
+        self._data[self._n] = value
+        self._n += 1
+
+    def view(self) -> np.ndarray:
+        return self._data[: self._n]
+
+
+def oscillation_bound(span: float, d_range: float, period: float) -> float:
+    """Largest amplitude of a sinusoid of ``period`` whose range over ``span`` is ``d_range``.
+
+    A sinusoid A sin(2 pi t / T) varies least over a span S < T when S is centred on an
+    extremum, by A (1 - cos(pi S / T)); any longer span shows its full range 2 A.
+    """
+    cover = math.pi * min(span / period, 1.0)
+    spread = 1.0 - math.cos(cover)
+    return d_range / spread if spread > 0 else math.inf
 
 
 def check_loading(
-    t: np.ndarray, d: np.ndarray, crit: Criteria, oscillating: bool
+    t: np.ndarray, d: np.ndarray, crit: Criteria, oscillating: bool, d_rest: float = 0.0
 ) -> tuple[bool, float, float]:
-    """(steady?, D_av estimate, oscillation amplitude) for the loading samples so far."""
+    """(steady?, D_av estimate, relative oscillation amplitude) for the loading samples so far."""
     t_phase = t[-1] - t[0]
-    if len(t) < MIN_SAMPLES or t_phase < 2 * crit.min_window_s:
+    if len(t) < MIN_SAMPLES or t_phase <= 0:
         return False, math.nan, math.nan
-    sel = _window(t, t_phase, crit.min_window_s)
+    width = max(WINDOW_FRACTION * t_phase, crit.min_window_s)
+    period = crit.oscillation_period_s if oscillating else 0.0
+    if period > 0:
+        width = max(width, min(period, 0.5 * t_phase))
+    sel = _window(t, width)
     mean = float(d[sel].mean())
-    osc = float((d[sel].max() - d[sel].min()) / (2 * mean)) if mean > 0 else math.inf
-    drift = relative_drift(t, d, mean, crit.min_window_s)
-    steady = drift < crit.steady_tolerance and mean > 0
-    if oscillating:
+    distance = mean - d_rest
+    if sel.sum() < 3 or not distance > 0:
+        return False, mean, math.inf
+    d_range = float(d[sel].max() - d[sel].min())
+    if period > 0:
+        span = float(t[sel][-1] - t[sel][0])
+        osc = oscillation_bound(span, d_range, period) / distance
+    else:
+        osc = 0.5 * d_range / distance
+    drift = abs(_slope(t[sel], d[sel])) * t_phase / distance
+    steady = drift < crit.steady_tolerance
+    if period > 0:
         steady = steady and osc < crit.oscillation_tolerance
     return steady, mean, osc
 
@@ -133,12 +182,10 @@ def check_loading(
 def timed_out_average(t: np.ndarray, d: np.ndarray, oscillating: bool) -> tuple[float, float]:
     """(D_av, oscillation) of a loading stopped by max_load_time before it was steady.
 
-    D_av is the loaded D, D(0) of the relaxation (MODEL.md section 8). A mean over the steady
-    window (which for shear spans at least one D-oscillation period, often longer than the
-    whole phase) would average in the rise from D = 0 and put D_av far below the D the cell is
-    released from, so that D/D_av starts well above 1 and the relaxation fit fails. Without
-    oscillation the last sample is the best estimate; with it, the mean over the last fifth
-    of the phase only.
+    D_av is the loaded D, D(0) of the relaxation (MODEL.md section 8). A mean over a long
+    window would average in the rise from D = 0 and put D_av below the D the cell is released
+    from, so that D/D_av starts above 1 and the relaxation fit suffers. Without oscillation the
+    last sample is the best estimate; with it, the mean over the last fifth of the phase only.
     """
     sel = t >= t[-1] - WINDOW_FRACTION * (t[-1] - t[0])
     mean = float(d[sel].mean())
@@ -146,12 +193,21 @@ def timed_out_average(t: np.ndarray, d: np.ndarray, oscillating: bool) -> tuple[
     return (mean if oscillating else float(d[-1])), osc
 
 
-def check_relaxation(t: np.ndarray, d: np.ndarray, d_av: float, crit: Criteria) -> bool:
+def check_relaxation(
+    t: np.ndarray, d: np.ndarray, d_av: float, crit: Criteria, d_rest: float = 0.0
+) -> str | None:
+    """ "decayed", "stalled" (settled at a residual deformation) or None (still relaxing)."""
     if len(t) < MIN_SAMPLES:
-        return False
-    if d[-1] / d_av < crit.relax_threshold:
-        return True
-    return relative_drift(t, d, d_av, crit.min_window_s) < crit.steady_tolerance
+        return None
+    if (d[-1] - d_rest) / (d_av - d_rest) < crit.relax_threshold:
+        return "decayed"
+    t_phase = t[-1] - t[0]
+    sel = _window(t, max(WINDOW_FRACTION * t_phase, crit.min_window_s))
+    travelled = d_av - float(d[sel].mean())
+    if sel.sum() < 3 or not travelled > 0:
+        return None
+    drift = abs(_slope(t[sel], d[sel])) * t_phase / travelled
+    return "stalled" if drift < crit.steady_tolerance else None
 
 
 class Protocol:
@@ -169,16 +225,21 @@ class Protocol:
             sim.set_load(True, switch=fresh)
         else:
             sim.set_load(False)
-        # per-phase (t, D) columns, kept alongside the sample rows so that each check costs
-        # O(samples) in numpy, not in Python
-        self._columns: dict[str, tuple[list[float], list[float]]] = {
-            "loading": ([], []),
-            "relaxation": ([], []),
+        # per-phase (t, D) columns, kept alongside the sample rows so that each check is a few
+        # numpy operations on views, without converting the rows again
+        self._columns: dict[str, tuple[_Column, _Column]] = {
+            "loading": (_Column(), _Column()),
+            "relaxation": (_Column(), _Column()),
         }
         for row in self.state.samples:
             self._add_column(row)
         if not self.state.samples:
             self._record()
+
+    @property
+    def d_rest(self) -> float:
+        """D of the rest shape: the first loading sample (t = 0, before the load acts)."""
+        return float(self._columns["loading"][1].view()[0])
 
     @property
     def done(self) -> bool:
@@ -202,7 +263,7 @@ class Protocol:
     def phase_arrays(self, phase: str) -> tuple[np.ndarray, np.ndarray]:
         """(t, D) of the samples of one phase so far."""
         t, d = self._columns[phase]
-        return np.asarray(t), np.asarray(d)
+        return t.view(), d.view()
 
     def advance(self) -> dict[str, Any]:
         """One block of lattice steps, one sample, and the phase checks. Returns the sample."""
@@ -213,7 +274,7 @@ class Protocol:
         st, crit = self.state, self.crit
         if st.phase == "loading":
             t, d = self.phase_arrays("loading")
-            steady, mean, osc = check_loading(t, d, crit, self.oscillating)
+            steady, mean, osc = check_loading(t, d, crit, self.oscillating, self.d_rest)
             timed_out = t[-1] - t[0] >= crit.max_load_time
             if steady or timed_out:
                 if not steady:
@@ -227,11 +288,11 @@ class Protocol:
                 self._append({**row, "phase": "relaxation"})
         elif st.phase == "relaxation":
             t, d = self.phase_arrays("relaxation")
-            decayed = check_relaxation(t, d, st.D_av or math.nan, crit)
+            ended = check_relaxation(t, d, st.D_av or math.nan, crit, self.d_rest)
             timed_out = t[-1] - t[0] >= crit.max_relax_time
-            if decayed or timed_out:
+            if ended or timed_out:
                 st.relaxation = PhaseResult(
-                    decayed, "decayed" if decayed else "max_relax_time", t[-1] - t[0]
+                    ended is not None, ended or "max_relax_time", t[-1] - t[0]
                 )
                 st.phase = "done"
         return row

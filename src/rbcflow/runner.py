@@ -255,6 +255,8 @@ class Runner:
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
+        for hint in summary["limits_to_raise"]:
+            print(f"rbcflow: warning: {hint}")
         if self.show_progress:
             from rich.console import Console
 
@@ -275,7 +277,6 @@ class Runner:
         t_rel, d_rel = ts.column("time_s", "relaxation"), ts.column("D", "relaxation")
         t_rel = t_rel - st.release_time_s
         model = "L2" if cfg.setup == "shear" else "L1"
-        fits: dict[str, Any] = {}
         fit_errors: list[str] = []
         fit_L = fit_R = None
         try:
@@ -286,12 +287,8 @@ class Runner:
             fit_R = fit_relaxation(t_rel, d_rel / d_av)
         except FitError as exc:
             fit_errors.append(str(exc))
-        if fit_L is not None and fit_R is not None:
-            fits = fit_summary(fit_L, fit_R)
-        else:
-            for k in ("t_L", "delta_L", "t_L_cos", "t_R", "delta_R", "t_ratio"):
-                fits[k] = None
-                fits[f"{k}_err"] = None
+        # a phase stopped by its time limit keeps its fit (flagged by converged = false)
+        fits = fit_summary(fit_L, fit_R)
         loaded = [r for r in st.samples if r["phase"] == "loading"][-1]
         wall = self.wall_used_s + (time.perf_counter() - self.t_start)
         summary: dict[str, Any] = {
@@ -309,6 +306,8 @@ class Runner:
             },
             "loading": vars(st.loading),
             "relaxation": vars(st.relaxation),
+            "d_rest": protocol.d_rest,
+            "limits_to_raise": limit_hints(cfg, st, fit_L, fit_R),
             "shear_oscillation": st.oscillation if cfg.setup == "shear" else None,
             "fits": {
                 "loading": None if fit_L is None else fit_L.to_dict(),
@@ -337,6 +336,49 @@ class Runner:
         self._checkpoint(protocol)
         self.rundir.set_status("completed", wall_time_s=wall)
         return summary
+
+
+# Multiples of the fitted time at which the criteria end a phase of the fitted shape: the steady
+# test at about 7 loading times (docs/protocol.md), the threshold test at ln(1/threshold)
+# relaxation times, each with the stretched exponent, and a quarter more to spare.
+LOADING_END_MULTIPLE = 7.4
+LIMIT_MARGIN = 1.25
+
+
+def limit_hints(
+    cfg: RunConfig, st: ProtocolState, fit_L: Any | None, fit_R: Any | None
+) -> list[str]:
+    """One line per phase stopped by its time limit: which limit to raise, and to about what."""
+    hints = []
+    p = cfg.protocol
+    phases = (
+        ("loading", st.loading, fit_L, "t_L", "delta_L", LOADING_END_MULTIPLE, p.max_load_time),
+        (
+            "relaxation",
+            st.relaxation,
+            fit_R,
+            "t_R",
+            "delta_R",
+            math.log(1.0 / p.relax_threshold),
+            p.max_relax_time,
+        ),
+    )
+    for phase, result, fit, t_key, d_key, multiple, limit in phases:
+        if result is None or result.converged:
+            continue
+        key = "protocol.max_load_time" if phase == "loading" else "protocol.max_relax_time"
+        wanted = 2.0 * limit
+        how = "no fit to go by: doubled"
+        if fit is not None and fit.values.get(t_key, 0) > 0 and fit.values.get(d_key, 0) > 0:
+            t_fit, delta = fit.values[t_key], fit.values[d_key]
+            wanted = max(LIMIT_MARGIN * t_fit * multiple ** (1.0 / delta), 1.2 * limit)
+            how = f"from the fit, {t_key} = {t_fit:.3g} s, {d_key} = {delta:.3g}"
+        hints.append(
+            f"the {phase} stopped at {key} = {limit:.3g} s before it had "
+            f"{'become steady' if phase == 'loading' else 'decayed'}; its fit is reported but "
+            f"flagged not converged: raise {key} to about {wanted:.2g} s ({how})"
+        )
+    return hints
 
 
 def _remove_stray_temporaries(root: Path) -> None:

@@ -172,27 +172,31 @@ class Simulation:
         v = self.load.max_velocity(self.box, self.x_rest_m, self.triangles)
         check_mach(u.velocity(v), "load.strength", self.cfg.load.strength)
         # The cell's response time: the fluid's and the membrane's dissipation against the
-        # small-strain shear modulus of the chosen Skalak form (kS/3 for the paper's form, kS for
-        # Barthes-Biesel; docs/membrane.md), (mu_out r + mu_m) / G; the load's own time 1/gdot
-        # where the load is a flow (docs/units.md).
-        shear_modulus = self.cfg.cell.kS / (3.0 if self.cfg.cell.skalak_form == "paper" else 1.0)
-        t_cell = (self.cfg.fluid.mu_out * self.cfg.cell.radius + self.cfg.cell.mu_m) / shear_modulus
+        # small-strain shear modulus G of the chosen elastic law (kS for Barthes-Biesel, kS/3 for
+        # the paper's printed form; docs/membrane.md), (mu_out r + mu_m) / G; the load's own time
+        # 1/gdot where the load is a flow (docs/units.md).
+        cell = self.cfg.cell
+        law = MembraneParams(kS=cell.kS, kalpha=cell.kalpha, skalak_form=cell.skalak_form)
+        t_cell = (self.cfg.fluid.mu_out * cell.radius + cell.mu_m) / law.shear_modulus()
         rate = self.load.rate_scale()
         t_min = min(t_cell, 1.0 / rate) if rate > 0 else t_cell
+        self.response_time_s = t_cell
         self.inertia = inertia_report(
             u, self.cfg.cell.radius, self.cfg.fluid.mu_out, min(self.box.size_m), t_min
         )
         check_inertia(self.inertia)
-        cell = self.cfg.cell
+        # The explicit coupling's stiffest small-strain modulus: the law's area modulus K (the
+        # shear modulus is always the smaller), or the SLS spring k' when mu_m > 0 (the Maxwell
+        # branch answers a fast strain with k' on top of the elastic law).
         mu_lat = u.dynamic_viscosity(self.cfg.fluid.mu_out)
-        stiff = {"cell.kalpha": cell.kalpha, "cell.kS": cell.kS}
+        stiff = {"cell.kalpha": law.area_modulus()}
         if cell.mu_m > 0:
             stiff["cell.kprime_ratio"] = cell.kprime
         name, modulus = max(stiff.items(), key=lambda kv: kv[1])
         self.stiffness = u.surface_modulus(modulus) / mu_lat
         bound = MAX_MEMBRANE_STIFFNESS[self.cfg.numerics.ibm_kernel]
         if self.stiffness > bound:
-            value = cell.kprime_ratio if name == "cell.kprime_ratio" else modulus
+            value = cell.kprime_ratio if name == "cell.kprime_ratio" else cell.kalpha
             raise ConfigError(
                 name,
                 value,
