@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -89,9 +90,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RbcflowError as exc:
         print(f"rbcflow: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("rbcflow: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        # a plain Ctrl-C, or rbcflow.errors.Interrupted (SIGINT or SIGTERM with what it stopped)
+        signum = int(getattr(exc, "signum", signal.SIGINT))
+        detail = f": {exc}" if str(exc) else ""
+        print(f"rbcflow: interrupted ({signal.Signals(signum).name}){detail}", file=sys.stderr)
+        return 128 + signum
 
 
 if __name__ == "__main__":

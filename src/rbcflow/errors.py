@@ -27,6 +27,28 @@ class ConfigError(RbcflowError, ValueError):
         super().__init__(f"{where}{setting} = {value!r}: {allowed}")
 
 
+class OutputError(RbcflowError):
+    """An output place cannot be written (no such directory, read-only, not a directory, full).
+
+    The message names the command-line setting, the path and the operating system's reason.
+    """
+
+    def __init__(self, setting: str, path: Any, reason: str):
+        self.setting = setting
+        self.path = path
+        self.reason = reason
+        super().__init__(f"{setting} {str(path)!r}: cannot be written: {reason}")
+
+    @classmethod
+    def from_os(cls, setting: str, path: Any, exc: OSError) -> OutputError:
+        """From the OSError of the failed write: its reason and, where it names one, the
+        file or directory it failed on."""
+        reason = exc.strerror or str(exc)
+        if exc.filename is not None and str(exc.filename) != str(path):
+            reason = f"{reason} ({exc.filename})"
+        return cls(setting, path, reason)
+
+
 class InstabilityError(RbcflowError, RuntimeError):
     """The simulation went unstable (NaN, Mach number too large, vertex left the box, ...)."""
 
@@ -35,6 +57,15 @@ class InstabilityError(RbcflowError, RuntimeError):
     def __init__(self, message: str, step: int | None = None):
         self.step = step
         super().__init__(message if step is None else f"step {step}: {message}")
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived while nothing was on disk yet (a run's set-up): the CLI says so
+    in one line and exits 128 + signum."""
+
+    def __init__(self, signum: int, message: str):
+        self.signum = signum
+        super().__init__(message)
 
 
 def require(ok: bool, setting: str, value: Any, allowed: str) -> None:

@@ -7,10 +7,12 @@ for the cell the exact Evans-Fung area and volume for comparison.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 
 from rbcflow.errors import ConfigError
+from rbcflow.io.outplace import check_writable, created_dirs
 from rbcflow.io.vtk import write_polydata, write_unstructured
 from rbcflow.mesh import RBC_RADIUS, evans_fung_exact, rbc_mesh, sphere_mesh
 from rbcflow.observables import shape_observables
@@ -42,6 +44,10 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError("--radius", args.radius, "must be a length > 0 in micrometres")
     if not str(args.out).endswith((".vtp", ".vtu")):
         raise ConfigError("--out", args.out, "must name a .vtp or .vtu file")
+    if Path(args.out).is_dir():
+        raise ConfigError("--out", args.out, "is a directory; name a .vtp or .vtu file")
+    # before the mesh is made: a large frequency takes a while, and the place may be unwritable
+    check_writable("--out", args.out)
     r = args.radius * UM
     if args.shape == "rbc":
         scale = r / RBC_RADIUS  # Evans-Fung coefficients scale with the radius
@@ -55,11 +61,14 @@ def main(args: argparse.Namespace) -> int:
     obs = shape_observables(mesh.points, mesh.triangles)
     pts_um = mesh.points / UM
     writer = write_polydata if str(args.out).endswith(".vtp") else write_unstructured
-    writer(
-        args.out, pts_um, mesh.triangles,
-        cell_data={"area0_um2": q["triangle_area"] / UM**2},
-        field_data={"length_unit_m": np.array([UM])},
-    )  # fmt: skip
+    # the write is atomic (a temporary file, removed on failure); the directories it needed
+    # are removed too if it fails, e.g. on a full disk
+    with created_dirs("--out", Path(args.out).parent, target=args.out):
+        writer(
+            args.out, pts_um, mesh.triangles,
+            cell_data={"area0_um2": q["triangle_area"] / UM**2},
+            field_data={"length_unit_m": np.array([UM])},
+        )  # fmt: skip
     st = mesh.edge_length_stats()
     print(
         f"{args.shape} mesh n = {args.frequency}: {mesh.nv} vertices, "

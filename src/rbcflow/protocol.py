@@ -1,9 +1,13 @@
 """The loading/relaxation protocol (MODEL.md section 8) as a deterministic state machine.
 
 The simulation advances in blocks of ``sample_steps`` lattice steps; after each block one sample
-of the shape observables is recorded and the phase criteria are checked. Phase switches happen
-only at block boundaries, so a run resumed from a checkpoint (also taken at block boundaries)
-repeats the uninterrupted run step for step.
+of the shape observables is recorded and the phase criteria are checked. A block may be run as
+several C++ calls (``Protocol.advance(max_steps)``, so that a signal is seen within a fraction of
+a second even where one block takes minutes); the steps already done in the current block are
+part of the state (``ProtocolState.block_steps_done``), so a checkpoint may be taken between any
+two calls. Samples and phase switches happen only at block boundaries, and the C++ state does not
+depend on how a block was split, so a run resumed from a checkpoint repeats the uninterrupted run
+step for step.
 
 Criteria (documented in docs/protocol.md):
 - loading is steady when the relative drift of D is small on the run's own time scale,
@@ -46,6 +50,9 @@ class ProtocolState:
     loading: PhaseResult | None = None
     relaxation: PhaseResult | None = None
     samples: list[dict[str, Any]] = field(default_factory=list)
+    # lattice steps of the current block already run (a checkpoint taken between two C++ calls
+    # of one block); the block's sample comes when it reaches sample_steps
+    block_steps_done: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -55,6 +62,7 @@ class ProtocolState:
             "oscillation": self.oscillation,
             "loading": None if self.loading is None else vars(self.loading),
             "relaxation": None if self.relaxation is None else vars(self.relaxation),
+            "block_steps_done": self.block_steps_done,
         }
 
     @classmethod
@@ -65,6 +73,8 @@ class ProtocolState:
             D_av=d["D_av"],
             oscillation=d["oscillation"],
             samples=samples,
+            # checkpoints written before blocks could be split were all taken at a boundary
+            block_steps_done=int(d.get("block_steps_done", 0)),
         )
         s.loading = None if d["loading"] is None else PhaseResult(**d["loading"])
         s.relaxation = None if d["relaxation"] is None else PhaseResult(**d["relaxation"])
@@ -204,11 +214,21 @@ class Protocol:
         t, d = self._columns[phase]
         return np.asarray(t), np.asarray(d)
 
-    def advance(self) -> dict[str, Any]:
-        """One block of lattice steps, one sample, and the phase checks. Returns the sample."""
+    def advance(self, max_steps: int | None = None) -> dict[str, Any] | None:
+        """Run the rest of the current block of lattice steps, or at most ``max_steps`` of them
+        (>= 1) in one C++ call. When the block is complete: one sample and the phase checks, and
+        the sample is returned; otherwise None (the block goes on at the next call)."""
         if self.done:
             raise RuntimeError("protocol already finished")
-        self.sim.advance(self.sample_steps)
+        st = self.state
+        n = self.sample_steps - st.block_steps_done
+        if max_steps is not None:
+            n = min(n, max(1, int(max_steps)))
+        self.sim.advance(n)
+        st.block_steps_done += n
+        if st.block_steps_done < self.sample_steps:
+            return None
+        st.block_steps_done = 0
         row = self._record()
         st, crit = self.state, self.crit
         if st.phase == "loading":

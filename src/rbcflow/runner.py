@@ -11,8 +11,10 @@ uninterrupted run with the same thread count.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import signal
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -21,13 +23,20 @@ import numpy as np
 
 from rbcflow import __version__, _core
 from rbcflow.config import RunConfig, load_config
-from rbcflow.errors import ConfigError, InstabilityError, RbcflowError
+from rbcflow.errors import ConfigError, Interrupted, OutputError, RbcflowError
+from rbcflow.estimate import MIB, RunEstimate, available_memory, estimate_run
 from rbcflow.fitting import FitError, fit_loading, fit_relaxation, fit_summary
 from rbcflow.io.atomic import atomic_write_json
 from rbcflow.io.checkpoint import CheckpointError, CheckpointStore
 from rbcflow.io.image import write_image_data, write_slice
+from rbcflow.io.outplace import check_writable
 from rbcflow.io.pvd import PvdCollection
-from rbcflow.io.rundir import RunDirectory, prepare_run_directory
+from rbcflow.io.rundir import (
+    RunDirectory,
+    check_new_run_directory,
+    open_run_directory,
+    prepare_run_directory,
+)
 from rbcflow.io.timeseries import NAMES as TS_COLUMNS
 from rbcflow.io.timeseries import TimeSeries
 from rbcflow.io.vtk import write_polydata
@@ -36,6 +45,14 @@ from rbcflow.report import plot_deformation, summary_table
 from rbcflow.simulation import Simulation
 
 TS_FLUSH_WALL_S = 5.0  # rewrite timeseries.csv at most this often (and at every checkpoint)
+# One C++ call of lattice steps aims at this wall time: SIGINT/SIGTERM take effect within it
+# (plus the checkpoint), however many steps a sample interval holds.
+CALL_WALL_S = 0.5
+# The wall-time estimate: this run's own first steps, at least ESTIMATE_STEPS of them and
+# ESTIMATE_WALL_S of wall time (short steps are noisy), or ESTIMATE_MAX_S whatever the count.
+ESTIMATE_STEPS = 10
+ESTIMATE_WALL_S = 1.0
+ESTIMATE_MAX_S = 3.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -56,28 +73,127 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    if args.resume:
-        if args.config or args.overrides or args.out:
-            raise ConfigError("--resume", args.resume, "takes no CONFIG, --set or --out")
-        rundir = prepare_run_directory(args.resume, None, __version__, resume=True)
-        cfg = RunConfig.from_dict(rundir.config, source=str(Path(args.resume) / "rbcflow-run.json"))
-        sim = Simulation(cfg)
-        runner = Runner(cfg, sim, rundir, progress=not args.no_progress)
-        runner.resume()
-    else:
-        cfg = load_config(args.config, args.overrides)
-        sim = Simulation(cfg)  # every derived setting is checked before the directory is made
-        out = args.out or f"rbcflow-{cfg.setup}-{time.strftime('%Y%m%d-%H%M%S')}"
-        rundir = prepare_run_directory(out, cfg.to_dict(), __version__)
-        runner = Runner(cfg, sim, rundir, progress=not args.no_progress)
-    return runner.run()
+    # SIGINT/SIGTERM: during the set-up, before anything is on disk, a signal raises Interrupted
+    # (the CLI prints one line, exit 128 + signum); from the moment the run directory is made it
+    # only sets a flag, which the run loop looks at between C++ calls (RunSignals).
+    with RunSignals() as signals:
+        if args.resume:
+            if args.config or args.overrides or args.out:
+                raise ConfigError("--resume", args.resume, "takes no CONFIG, --set or --out")
+            opened = open_run_directory(args.resume)
+            check_writable("--resume", args.resume)
+            source = str(Path(args.resume) / "rbcflow-run.json")
+            cfg = RunConfig.from_dict(opened.config, source=source)
+            est = announce_estimate(cfg)
+            sim = Simulation(cfg)
+            signals.defer()
+            rundir = prepare_run_directory(args.resume, None, __version__, resume=True)
+            runner = Runner(cfg, sim, rundir, not args.no_progress, signals, est)
+            runner.resume()
+        else:
+            cfg = load_config(args.config, args.overrides)
+            out = args.out or f"rbcflow-{cfg.setup}-{time.strftime('%Y%m%d-%H%M%S')}"
+            # the output place is checked before the set-up, which can take minutes
+            check_new_run_directory(out)
+            check_writable("--out", out)
+            est = announce_estimate(cfg)
+            sim = Simulation(cfg)  # every derived setting is checked before the directory is made
+            signals.defer()
+            rundir = prepare_run_directory(out, cfg.to_dict(), __version__)
+            rundir.set_status("running", estimate=est.to_dict())
+            runner = Runner(cfg, sim, rundir, not args.no_progress, signals, est)
+        return runner.run()
+
+
+def announce_estimate(cfg: RunConfig) -> RunEstimate:
+    """Print the run's lattice, memory and step estimate; refuse (ConfigError) a run that needs
+    more memory than the machine has, before anything is allocated."""
+    est = estimate_run(cfg)
+    print(est.describe(), flush=True)
+    need, have = est.memory_mib["total"], est.machine_memory_mib
+    if need > have:
+        raise ConfigError(
+            "numerics.radius_lattice",
+            cfg.numerics.radius_lattice,
+            f"the run needs about {need:.0f} MiB ({est.nodes / 1e6:.3g} M nodes, "
+            f"{cfg.numerics.precision}; resident {need - est.memory_mib['transient']:.0f} MiB "
+            f"plus {est.memory_mib['transient']:.0f} MiB for "
+            f"{est.memory_mib['transient_cause']}), more than this machine's {have:.0f} MiB "
+            f"({est.machine_memory_source}); lower numerics.radius_lattice or box.size, or use "
+            "numerics.precision = fp32",
+        )
+    avail = available_memory()
+    if avail is not None and need * MIB > avail:
+        print(
+            f"rbcflow: warning: the run needs about {need:.0f} MiB and only "
+            f"{avail / MIB:.0f} MiB are available now (other processes hold the rest)",
+            file=sys.stderr,
+            flush=True,
+        )
+    return est
+
+
+class RunSignals:
+    """SIGINT and SIGTERM for one run: raise Interrupted until ``defer()``, then only record the
+    first signal in ``pending`` (the run loop checkpoints and stops when it sees it)."""
+
+    def __init__(self) -> None:
+        self.pending: int | None = None
+        self._deferring = False
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> RunSignals:
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+    def defer(self) -> None:
+        self._deferring = True
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        if not self._deferring:
+            raise Interrupted(signum, "during the set-up, before the run started; nothing written")
+        if self.pending is None:
+            self.pending = signum
+
+
+class _CallPacer:
+    """How many lattice steps the next C++ call may run: as many as fit in ``target_s`` of wall
+    time at the last measured time per step, growing at most 4-fold per call (the first call
+    runs one step). A signal is seen between calls, so this bounds how long it waits."""
+
+    def __init__(self, target_s: float):
+        self.target_s = target_s
+        self.allowed = 1
+
+    def record(self, steps: int, wall_s: float) -> None:
+        fit = self.target_s * steps / wall_s if wall_s > 0 else math.inf
+        self.allowed = max(1, min(4 * self.allowed, int(min(fit, 2**62))))
 
 
 class Runner:
     """Drives the protocol and owns the run's files."""
 
-    def __init__(self, cfg: RunConfig, sim: Simulation, rundir: RunDirectory, progress: bool):
+    # Wall time one C++ call of lattice steps aims at: the most a signal waits before the run
+    # loop sees it (a checkpoint comes on top). A class attribute, so that tests can split the
+    # blocks of a tiny run too.
+    call_wall_s = CALL_WALL_S
+
+    def __init__(
+        self,
+        cfg: RunConfig,
+        sim: Simulation,
+        rundir: RunDirectory,
+        progress: bool,
+        signals: RunSignals | None = None,
+        estimate: RunEstimate | None = None,
+    ):
         self.cfg, self.sim, self.rundir = cfg, sim, rundir
+        self.signals = signals
+        self.estimate = estimate if estimate is not None else estimate_run(cfg)
         self.path = rundir.path
         self.show_progress = progress
         u = sim.units
@@ -91,7 +207,6 @@ class Runner:
         self.wall_used_s = 0.0  # wall time of earlier sessions of this run
         self.snapshot_index = 0
         self.next_snapshot_s = 0.0
-        self._stop_signal: int | None = None
 
     # ---- checkpoint / resume ---------------------------------------------------------------
     def _checkpoint(self, protocol: Protocol) -> None:
@@ -193,15 +308,51 @@ class Runner:
         self.snapshot_index += 1
 
     # ---- the loop --------------------------------------------------------------------------
-    def _on_signal(self, signum: int, _frame: Any) -> None:
-        self._stop_signal = signum
-
     def run(self) -> int:
+        if self.signals is None:  # used as a library: the run's own handlers, flag-only
+            with RunSignals() as signals:
+                signals.defer()
+                self.signals = signals
+                try:
+                    return self._run(signals)
+                finally:
+                    self.signals = None
+        return self._run(self.signals)
+
+    def _interrupt(self, protocol: Protocol, signum: int, progress: _Progress) -> int:
+        self._checkpoint(protocol)
+        self.rundir.set_status("interrupted", signal=signum)
+        progress.stop()
+        sim, done = self.sim, protocol.state.block_steps_done
+        within = f", {done} of the {self.sample_steps} steps to the next sample" if done else ""
+        print(
+            f"rbcflow: {signal.Signals(signum).name} received: checkpoint written at t = "
+            f"{sim.time_s:.6g} s (step {sim.steps}{within}); continue with: "
+            f"rbcflow run --resume {self.path}",
+            flush=True,
+        )
+        return 128 + signum
+
+    def _timed(self, steps: int, t0: float) -> None:
+        """The wall-time estimate, once enough of this run's own steps were timed: at least
+        ESTIMATE_STEPS steps and ESTIMATE_WALL_S seconds, or ESTIMATE_MAX_WALL_S whatever the
+        step count (a huge lattice). Samples, snapshots and flushes are in the timed wall."""
+        wall = time.perf_counter() - t0
+        enough = (steps >= ESTIMATE_STEPS and wall >= ESTIMATE_WALL_S) or wall >= ESTIMATE_MAX_S
+        if self.estimate.wall or steps == 0 or not enough:
+            return
+        self.estimate.set_wall(wall / steps, steps)
+        print(self.estimate.describe_wall(), flush=True)
+        self.rundir.set_status("running", estimate=self.estimate.to_dict())
+
+    def _run(self, signals: RunSignals) -> int:
         cfg, sim = self.cfg, self.sim
         self.t_start = time.perf_counter()
         self.last_checkpoint_wall = self.t_start
-        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         progress = _Progress(self.show_progress, cfg, sim)
+        marked = self.rundir.marker.get("estimate")
+        if isinstance(marked, dict) and marked.get("wall"):
+            self.estimate.wall = dict(marked["wall"])  # timed by an earlier session of the run
         try:
             protocol = Protocol(sim, self.sample_steps, self.crit, self.state)
             if self.state is None:  # a fresh run: the t = 0 sample and snapshot
@@ -211,50 +362,55 @@ class Runner:
                 self.next_snapshot_s = cfg.output.snapshot_interval or math.inf
             self.timeseries.flush()
             last_flush = time.perf_counter()
+            pacer = _CallPacer(self.call_wall_s)
+            steps0, t_loop = sim.steps, time.perf_counter()
             with progress:
                 while not protocol.done:
+                    # checked before every C++ call, so a signal waits at most one call
+                    if signals.pending is not None:
+                        return self._interrupt(protocol, signals.pending, progress)
                     phase_before = protocol.state.phase
                     n_before = len(protocol.state.samples)
-                    protocol.advance()
-                    for row in protocol.state.samples[n_before:]:
-                        self.timeseries.append(self._ts_row(row))
-                    if protocol.state.phase != phase_before:
-                        self._snapshot()
-                    elif sim.time_s >= self.next_snapshot_s:
-                        self._snapshot()
-                        while self.next_snapshot_s <= sim.time_s:
-                            self.next_snapshot_s += cfg.output.snapshot_interval
+                    steps_before = sim.steps
+                    t_call = time.perf_counter()
+                    row = protocol.advance(pacer.allowed)
+                    now = time.perf_counter()
+                    pacer.record(sim.steps - steps_before, now - t_call)
+                    self._timed(sim.steps - steps0, t_loop)
+                    if row is not None:  # the block is complete: its sample was recorded
+                        for r in protocol.state.samples[n_before:]:
+                            self.timeseries.append(self._ts_row(r))
+                        if protocol.state.phase != phase_before:
+                            self._snapshot()
+                        elif sim.time_s >= self.next_snapshot_s:
+                            self._snapshot()
+                            while self.next_snapshot_s <= sim.time_s:
+                                self.next_snapshot_s += cfg.output.snapshot_interval
+                        progress.update(protocol)
                     now = time.perf_counter()
                     if now - last_flush > TS_FLUSH_WALL_S:
                         self.timeseries.flush()
                         last_flush = now
                     interval = cfg.output.checkpoint_interval
+                    # also within a block: a block of a large lattice can take hours
                     if interval > 0 and now - self.last_checkpoint_wall > interval:
                         self._checkpoint(protocol)
-                    progress.update(protocol)
-                    if self._stop_signal is not None:
-                        self._checkpoint(protocol)
-                        self.rundir.set_status("interrupted", signal=self._stop_signal)
-                        name = signal.Signals(self._stop_signal).name
-                        progress.stop()
-                        print(
-                            f"rbcflow: {name} received: checkpoint written at t = "
-                            f"{sim.time_s:.6g} s; continue with: rbcflow run --resume {self.path}"
-                        )
-                        return 128 + self._stop_signal
+            if not self.estimate.wall and sim.steps > steps0:  # a run shorter than the timing
+                steps = sim.steps - steps0
+                self.estimate.set_wall((time.perf_counter() - t_loop) / steps, steps)
             self.timeseries.flush()
             summary = self._finish(protocol)
-        except InstabilityError as exc:
-            self.timeseries.flush()
-            self.rundir.set_status("failed", error=str(exc))
-            raise
         except RbcflowError as exc:
+            # InstabilityError (exit 3) and every other error the CLI reports
             self.timeseries.flush()
             self.rundir.set_status("failed", error=str(exc))
             raise
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+        except OSError as exc:
+            # an output that cannot be written any more (disk full, directory removed): say
+            # which, as one line; the last checkpoint on disk is whole and can be resumed
+            with contextlib.suppress(OSError):
+                self.rundir.set_status("failed", error=str(exc))
+            raise OutputError.from_os("--out", self.path, exc) from None
         if self.show_progress:
             from rich.console import Console
 
@@ -320,6 +476,7 @@ class Runner:
             "threads": _core.max_threads(),
             "lattice": sim.lattice.to_dict(),
             "inertia": sim.inertia.to_dict(),
+            "estimate": self.estimate.to_dict(),
             "rbcflow_version": __version__,
             "config": cfg.to_dict(),
         }

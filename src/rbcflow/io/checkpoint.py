@@ -58,7 +58,9 @@ def _digest(name: str, a: np.ndarray) -> str:
     h.update(name.encode())
     h.update(a.dtype.str.encode())
     h.update(repr(tuple(a.shape)).encode())
-    h.update(np.ascontiguousarray(a).tobytes())
+    # the array's own buffer, not a tobytes() copy: the lattice storage is ~20 float64 per node,
+    # and the copy doubled a checkpoint's memory peak and cost seconds on large lattices
+    h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
     return h.hexdigest()
 
 

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rbcflow.errors import ConfigError
+from rbcflow.errors import ConfigError, OutputError
 from rbcflow.io.atomic import atomic_write_json
+from rbcflow.io.outplace import created_dirs
 
 MARKER = "rbcflow-run.json"
 STATUSES = ("running", "interrupted", "failed", "completed")
@@ -63,34 +64,27 @@ def read_marker(path: str | os.PathLike) -> dict[str, Any] | None:
     return marker
 
 
-def prepare_run_directory(
-    path: str | os.PathLike,
-    config: Mapping[str, Any] | None,
-    version: str,
-    resume: bool = False,
-) -> RunDirectory:
-    """Create (or, with ``resume``, reopen) a run directory.
-
-    New run: ``path`` must not exist, or be an empty directory; the marker is written with status
-    "running". Resume: ``path`` must hold a run that has not completed; its recorded
-    configuration is returned (``config`` is ignored and may be None). Anything else is a
-    ConfigError naming the directory, before any file is touched.
-    """
+def open_run_directory(path: str | os.PathLike) -> RunDirectory:
+    """The run in directory ``path``, for ``--resume``, without touching it: it must hold a run
+    that has not completed (ConfigError otherwise)."""
     p = Path(path)
-    setting = "--resume" if resume else "--out"
+    setting = "--resume"
     if p.exists() and not p.is_dir():
         raise ConfigError(setting, os.fspath(p), "exists and is not a directory")
-    if resume:
-        marker = read_marker(p) if p.is_dir() else None
-        if marker is None:
-            raise ConfigError(setting, os.fspath(p), f"holds no rbcflow run (no {MARKER})")
-        if marker["status"] == "completed":
-            raise ConfigError(setting, os.fspath(p), "this run has already completed")
-        rd = RunDirectory(p, marker)
-        rd.set_status("running", resumed=_now(), resumed_by_version=version)
-        return rd
-    if config is None:
-        raise ValueError("prepare_run_directory: a new run needs its resolved configuration")
+    marker = read_marker(p) if p.is_dir() else None
+    if marker is None:
+        raise ConfigError(setting, os.fspath(p), f"holds no rbcflow run (no {MARKER})")
+    if marker["status"] == "completed":
+        raise ConfigError(setting, os.fspath(p), "this run has already completed")
+    return RunDirectory(p, marker)
+
+
+def check_new_run_directory(path: str | os.PathLike) -> None:
+    """ConfigError unless ``path`` can take a new run: absent, or an empty directory."""
+    p = Path(path)
+    setting = "--out"
+    if p.exists() and not p.is_dir():
+        raise ConfigError(setting, os.fspath(p), "exists and is not a directory")
     if p.is_dir():
         marker = read_marker(p)
         if marker is not None:
@@ -102,15 +96,42 @@ def prepare_run_directory(
             )
         if any(p.iterdir()):
             raise ConfigError(setting, os.fspath(p), "is not empty and holds no rbcflow run")
-    p.mkdir(parents=True, exist_ok=True)
-    rd = RunDirectory(
-        p,
-        {
-            "rbcflow_version": version,
-            "created": _now(),
-            "status": "running",
-            "config": dict(config),
-        },
-    )
-    rd.set_status("running")
+
+
+def prepare_run_directory(
+    path: str | os.PathLike,
+    config: Mapping[str, Any] | None,
+    version: str,
+    resume: bool = False,
+) -> RunDirectory:
+    """Create (or, with ``resume``, reopen) a run directory.
+
+    New run: ``path`` must not exist, or be an empty directory; the marker is written with status
+    "running". Resume: ``path`` must hold a run that has not completed; its recorded
+    configuration is returned (``config`` is ignored and may be None). Anything else is a
+    ConfigError naming the directory, before any file is touched. A directory that cannot be
+    written is an OutputError, and the directories made for it are removed again.
+    """
+    p = Path(path)
+    if resume:
+        rd = open_run_directory(p)
+        try:
+            rd.set_status("running", resumed=_now(), resumed_by_version=version)
+        except OSError as exc:
+            raise OutputError.from_os("--resume", os.fspath(p), exc) from None
+        return rd
+    if config is None:
+        raise ValueError("prepare_run_directory: a new run needs its resolved configuration")
+    check_new_run_directory(p)
+    with created_dirs("--out", p):
+        rd = RunDirectory(
+            p,
+            {
+                "rbcflow_version": version,
+                "created": _now(),
+                "status": "running",
+                "config": dict(config),
+            },
+        )
+        rd.set_status("running")
     return rd
