@@ -139,8 +139,12 @@ def summary(run: Path) -> dict[str, Any]:
 
 
 def comparable(s: dict[str, Any]) -> dict[str, Any]:
-    """The summary without what legitimately differs between sessions (wall time)."""
-    return {k: v for k, v in s.items() if k != "wall_time_s"}
+    """The summary without what legitimately differs between sessions: the wall time and the
+    measured wall-time estimate."""
+    out = {k: v for k, v in s.items() if k != "wall_time_s"}
+    if "estimate" in out:
+        out["estimate"] = {k: v for k, v in out["estimate"].items() if k != "wall"}
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -342,6 +346,54 @@ def test_signal_checkpoint_and_resume_is_bit_identical(
     res = rbcflow_run("run", "--no-progress", "--resume", str(out))
     assert res.returncode == 0, res.stderr
     assert marker(out)["status"] == "completed"
+    _assert_same_as_baseline(out, baseline)
+
+
+def test_stop_inside_a_block_and_resume_is_bit_identical(
+    baseline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Blocks split into one-step C++ calls, a stop 5 steps into the 21st block (in-process, so
+    that it lands there exactly; the signal delivery itself is tested in
+    tests/test_stop_and_estimate.py): the checkpoint records the 5 steps, and --resume first
+    finishes that block, giving the uninterrupted run's bits."""
+    from rbcflow import _core
+    from rbcflow.config import load_config
+    from rbcflow.io.checkpoint import CheckpointStore
+    from rbcflow.io.rundir import prepare_run_directory
+    from rbcflow.runner import Runner, RunSignals
+    from rbcflow.simulation import Simulation
+
+    overrides = [a for a in TINY if a != "--set"]
+    cfg = load_config(None, overrides)
+    threads = _core.max_threads()
+    _core.set_threads(1)  # the baseline's thread count
+    try:
+        sim = Simulation(cfg)
+        out = tmp_path / "run"
+        rundir = prepare_run_directory(out, cfg.to_dict(), rbcflow.__version__)
+        with RunSignals() as signals:
+            signals.defer()
+            runner = Runner(cfg, sim, rundir, progress=False, signals=signals)
+            monkeypatch.setattr(runner, "call_wall_s", 1e-12)  # one step per call
+            sample_steps = runner.sample_steps
+            stop_at = 20 * sample_steps + 5
+            advance = sim.advance
+
+            def advance_then_stop(n: int) -> None:
+                assert n == 1
+                advance(n)
+                if sim.steps == stop_at:
+                    signals.pending = signal.SIGTERM
+
+            monkeypatch.setattr(sim, "advance", advance_then_stop)
+            assert runner.run() == 128 + signal.SIGTERM
+    finally:
+        _core.set_threads(threads)
+    meta = CheckpointStore(out / "checkpoints").load_latest().metadata
+    assert meta["steps"] == stop_at and meta["protocol"]["block_steps_done"] == 5
+    assert len(meta["samples"]) == 21  # t = 0 and 20 blocks
+    res = rbcflow_run("run", "--no-progress", "--resume", str(out))
+    assert res.returncode == 0, res.stderr
     _assert_same_as_baseline(out, baseline)
 
 

@@ -32,8 +32,12 @@ template <class T>
 void bind_one(nb::module_& m, const char* name) {
   using L = Lattice<T>;
   nb::class_<L>(m, name)
+      // The constructor touches every page of the populations (gigabytes on a large lattice,
+      // seconds to tens of seconds): without the GIL, so that the run's set-up can still answer
+      // SIGINT/SIGTERM meanwhile (rbcflow.runner.RunSignals).
       .def(nb::init<int, int, int, Collision, double>(), nb::arg("nx"), nb::arg("ny"),
-           nb::arg("nz"), nb::arg("collision"), nb::arg("magic") = 3.0 / 16.0)
+           nb::arg("nz"), nb::arg("collision"), nb::arg("magic") = 3.0 / 16.0,
+           nb::call_guard<nb::gil_scoped_release>())
       .def_prop_ro("nx", &L::nx)
       .def_prop_ro("ny", &L::ny)
       .def_prop_ro("nz", &L::nz)

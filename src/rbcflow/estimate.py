@@ -194,6 +194,7 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
     mem: dict[str, Any] = {k: v / MIB for k, v in parts.items()}
     mem["transient"] = extra / MIB
     mem["transient_cause"] = cause
+    mem["checkpoint"] = transients["a checkpoint"] / MIB
     mem["total"] = (sum(parts.values()) + extra) / MIB
     machine, source = machine_memory()
 
