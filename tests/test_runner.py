@@ -32,25 +32,26 @@ vtk = pytest.importorskip("vtk")
 # (pip install .) or a source tree with a developer build (tools/devbuild.sh).
 PACKAGE_ROOT = Path(rbcflow.__file__).resolve().parents[1]
 
-# A tiny stretching run: 35 pN, mu_m = 0, time acceleration 20; 4 ms of loading and 4 ms of
-# relaxation sampled every 20 us (~200 samples per phase, enough for the four-parameter fits).
+# A tiny stretching run: 35 pN, mu_m = 0, time acceleration 6 (the most the particle Reynolds
+# bound allows with the default law); 1.2 ms of loading and 1.2 ms of relaxation sampled every
+# 6 us (~200 samples per phase, enough for the four-parameter fits).
 TINY = [
     "--set",
     "numerics.radius_lattice=5",
     "--set",
     "numerics.mesh_frequency=5",
     "--set",
-    "numerics.time_acceleration=20",
+    "numerics.time_acceleration=6",
     "--set",
     "cell.mu_m=0",
     "--set",
-    'protocol.max_load_time="4 ms"',
+    'protocol.max_load_time="1.2 ms"',
     "--set",
-    'protocol.max_relax_time="4 ms"',
+    'protocol.max_relax_time="1.2 ms"',
     "--set",
-    'protocol.sample_interval="20 us"',
+    'protocol.sample_interval="6 us"',
     "--set",
-    'output.snapshot_interval="1 ms"',
+    'output.snapshot_interval="0.3 ms"',
     "--set",
     'output.fluid_output="volume"',
     "--set",
@@ -139,8 +140,12 @@ def summary(run: Path) -> dict[str, Any]:
 
 
 def comparable(s: dict[str, Any]) -> dict[str, Any]:
-    """The summary without what legitimately differs between sessions (wall time)."""
-    return {k: v for k, v in s.items() if k != "wall_time_s"}
+    """The summary without what legitimately differs between sessions: the wall time and the
+    measured wall-time estimate."""
+    out = {k: v for k, v in s.items() if k != "wall_time_s"}
+    if "estimate" in out:
+        out["estimate"] = {k: v for k, v in out["estimate"].items() if k != "wall"}
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -188,8 +193,8 @@ def test_summary_has_every_key_with_sane_values(baseline: Path) -> None:
     # the stretched cell is longer along x than its rest diameter (7.82 um) and narrower across
     cal = s["caliper_um"]
     assert cal["axial"] > 2 * 3.91 and cal["transverse"] < 2 * 3.91
-    # steps: 4 ms + 4 ms (both phases hit their maximum at this tiny size) of 1.70 us steps
-    assert s["steps"] == pytest.approx(2 * 4e-3 / s["lattice"]["dt_s"], rel=0.02)
+    # steps: 1.2 ms + 1.2 ms (both phases hit their maximum at this tiny size) of 0.51 us steps
+    assert s["steps"] == pytest.approx(2 * 1.2e-3 / s["lattice"]["dt_s"], rel=0.02)
     assert s["wall_time_s"] > 0
     assert marker(baseline)["status"] == "completed"
 
@@ -342,6 +347,54 @@ def test_signal_checkpoint_and_resume_is_bit_identical(
     res = rbcflow_run("run", "--no-progress", "--resume", str(out))
     assert res.returncode == 0, res.stderr
     assert marker(out)["status"] == "completed"
+    _assert_same_as_baseline(out, baseline)
+
+
+def test_stop_inside_a_block_and_resume_is_bit_identical(
+    baseline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Blocks split into one-step C++ calls, a stop 5 steps into the 21st block (in-process, so
+    that it lands there exactly; the signal delivery itself is tested in
+    tests/test_stop_and_estimate.py): the checkpoint records the 5 steps, and --resume first
+    finishes that block, giving the uninterrupted run's bits."""
+    from rbcflow import _core
+    from rbcflow.config import load_config
+    from rbcflow.io.checkpoint import CheckpointStore
+    from rbcflow.io.rundir import prepare_run_directory
+    from rbcflow.runner import Runner, RunSignals
+    from rbcflow.simulation import Simulation
+
+    overrides = [a for a in TINY if a != "--set"]
+    cfg = load_config(None, overrides)
+    threads = _core.max_threads()
+    _core.set_threads(1)  # the baseline's thread count
+    try:
+        sim = Simulation(cfg)
+        out = tmp_path / "run"
+        rundir = prepare_run_directory(out, cfg.to_dict(), rbcflow.__version__)
+        with RunSignals() as signals:
+            signals.defer()
+            runner = Runner(cfg, sim, rundir, progress=False, signals=signals)
+            monkeypatch.setattr(runner, "call_wall_s", 1e-12)  # one step per call
+            sample_steps = runner.sample_steps
+            stop_at = 20 * sample_steps + 5
+            advance = sim.advance
+
+            def advance_then_stop(n: int) -> None:
+                assert n == 1
+                advance(n)
+                if sim.steps == stop_at:
+                    signals.pending = signal.SIGTERM
+
+            monkeypatch.setattr(sim, "advance", advance_then_stop)
+            assert runner.run() == 128 + signal.SIGTERM
+    finally:
+        _core.set_threads(threads)
+    meta = CheckpointStore(out / "checkpoints").load_latest().metadata
+    assert meta["steps"] == stop_at and meta["protocol"]["block_steps_done"] == 5
+    assert len(meta["samples"]) == 21  # t = 0 and 20 blocks
+    res = rbcflow_run("run", "--no-progress", "--resume", str(out))
+    assert res.returncode == 0, res.stderr
     _assert_same_as_baseline(out, baseline)
 
 
@@ -504,11 +557,11 @@ def test_shear_end_to_end_with_l2_fit_and_slices(tmp_path: Path) -> None:
         "shear.toml",
         "numerics.radius_lattice=4",
         "numerics.mesh_frequency=4",
-        "numerics.time_acceleration=10",
+        "numerics.time_acceleration=6",
         'load.strength="120 1/s"',
         "cell.mu_m=0",
-        'protocol.max_load_time="6 ms"',
-        'protocol.max_relax_time="4 ms"',
+        'protocol.max_load_time="3.6 ms"',
+        'protocol.max_relax_time="2.4 ms"',
         "output.snapshot_interval=0",
         'box.size=["16 um", "12 um", "16 um"]',
     )
@@ -546,11 +599,11 @@ def test_fourroll_end_to_end(tmp_path: Path) -> None:
         "fourroll.toml",
         "numerics.radius_lattice=5",
         "numerics.mesh_frequency=5",
-        "numerics.time_acceleration=10",
+        "numerics.time_acceleration=6",
         'load.strength="100 1/s"',
         "cell.mu_m=0",
-        'protocol.max_load_time="4 ms"',
-        'protocol.max_relax_time="4 ms"',
+        'protocol.max_load_time="2.4 ms"',
+        'protocol.max_relax_time="2.4 ms"',
         "output.snapshot_interval=0",
         'box.size=["32 um", "32 um", "12 um"]',
     )
@@ -565,8 +618,8 @@ def test_fourroll_end_to_end(tmp_path: Path) -> None:
         assert 0.1 * t_el < s[key] < 20 * t_el, key
 
 
-# A tiny shear run whose loading (1 ms, ~750 steps) ends within the first few tenths of a wall
-# second, so that the first checkpoint (1 s) falls in its relaxation (~2 s), after the far-field
+# A tiny shear run whose loading (0.6 ms, ~750 steps) ends within the first few tenths of a wall
+# second, followed by a relaxation of seconds, so that it can be stopped after the far-field
 # flow was taken off.
 SHEAR_TINY = [
     str(Path(__file__).parents[1] / "examples" / "shear.toml"),
@@ -575,12 +628,16 @@ SHEAR_TINY = [
         for s in (
             "numerics.radius_lattice=4",
             "numerics.mesh_frequency=4",
-            "numerics.time_acceleration=10",
+            "numerics.time_acceleration=6",
             'load.strength="120 1/s"',
             "cell.mu_m=0",
-            'protocol.max_load_time="1 ms"',
+            'protocol.max_load_time="0.6 ms"',
             'protocol.max_relax_time="12 ms"',
-            'protocol.sample_interval="20 us"',
+            # the relaxation runs to its limit (~15 000 steps, seconds of wall time), so that
+            # the run can be stopped in it
+            "protocol.relax_threshold=1e-4",
+            "protocol.steady_tolerance=1e-4",
+            'protocol.sample_interval="12 us"',
             "output.snapshot_interval=0",
             "output.fluid_output=none",
             "output.checkpoint_interval=1.0",
@@ -599,11 +656,17 @@ def test_flow_resume_after_the_release_is_bit_identical(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     out = tmp_path / "run"
     proc = start_run("run", "--no-progress", "--out", str(out), *SHEAR_TINY)
-    wait_for(out / "checkpoints" / "checkpoint.npz", proc)
+    # stop it once a checkpoint (every wall second, timeseries flushed with it) is past the release
+    ts_path = out / "timeseries.csv"
+    t0 = time.monotonic()
+    while not (ts_path.exists() and b",relaxation," in ts_path.read_bytes()):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 120, "no relaxation sample after 120 s"
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGINT
-    phases = set(TimeSeries.load(out / "timeseries.csv").column("phase"))
+    phases = set(TimeSeries.load(ts_path).column("phase"))
     assert "relaxation" in phases, phases  # interrupted after the release
     res = rbcflow_run("run", "--no-progress", "--resume", str(out))
     assert res.returncode == 0, res.stderr

@@ -272,6 +272,17 @@ class RunConfig:
         """t_el = mu_out r / kS (s), the scale of the loading and relaxation times."""
         return self.fluid.mu_out * self.cell.radius / self.cell.kS
 
+    @property
+    def response_time(self) -> float:
+        """t_cell = (mu_out r + mu_m) / G (s), G the small-strain shear modulus of the chosen
+        elastic law (kS; kS/3 for the paper's printed form): the cell's viscoelastic time."""
+        from rbcflow.membrane import MembraneParams
+
+        law = MembraneParams(
+            kS=self.cell.kS, kalpha=self.cell.kalpha, skalak_form=self.cell.skalak_form
+        )
+        return (self.fluid.mu_out * self.cell.radius + self.cell.mu_m) / law.shear_modulus()
+
     def box_nodes(self) -> tuple[int, int, int]:
         """Lattice nodes along x, y, z (box length / dx, rounded)."""
         dx = self.lattice_spacing

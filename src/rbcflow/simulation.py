@@ -177,10 +177,9 @@ class Simulation:
         # 1/gdot where the load is a flow (docs/units.md).
         cell = self.cfg.cell
         law = MembraneParams(kS=cell.kS, kalpha=cell.kalpha, skalak_form=cell.skalak_form)
-        t_cell = (self.cfg.fluid.mu_out * cell.radius + cell.mu_m) / law.shear_modulus()
+        t_cell = self.cfg.response_time
         rate = self.load.rate_scale()
         t_min = min(t_cell, 1.0 / rate) if rate > 0 else t_cell
-        self.response_time_s = t_cell
         self.inertia = inertia_report(
             u, self.cfg.cell.radius, self.cfg.fluid.mu_out, min(self.box.size_m), t_min
         )
