@@ -19,6 +19,8 @@ from rbcflow.errors import RbcflowError
 COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("rbcflow.runner", "run a loading/relaxation simulation from a TOML config"),
     "mesh": ("rbcflow.mesh_cli", "write the red blood cell rest-shape mesh (VTK PolyData)"),
+    "sweep": ("rbcflow.sweep_cli", "run a parametric study (many runs, locally or on Dask)"),
+    "report": ("rbcflow.report_cli", "the study's figures and results.md from a sweep's table"),
 }
 VALIDATE: dict[str, tuple[str, str]] = {
     "fluid": ("rbcflow.validation.fluid", "lattice-Boltzmann core against analytic flows"),
