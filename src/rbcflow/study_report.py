@@ -8,7 +8,7 @@ the numbers behind every figure and a verdict on each claim of MODEL.md section 
 the table. A figure whose data the table lacks is skipped, and results.md says what is missing.
 
 Which rows: the figures use the done points at the table's main resolution (the most common
-radius_lattice / mesh_frequency / time_acceleration); points at other resolutions give the
+radius_lattice / mesh_frequency); points at other resolutions give the
 coarse-grid error section. Every figure but Fig. 6 uses the default kS = 5.3e-6 N/m.
 """
 
@@ -41,7 +41,9 @@ KS_STUDY = (5.3e-6, 53e-6, 530e-6)
 KS_STUDY_MU = 1.59e-7
 PHI_MU = 3.18e-7
 REL = 0.02  # relative tolerance when matching a value of the table to a target
-RES_KEYS = ("radius_lattice", "mesh_frequency", "time_acceleration")
+# what tells a coarse point from a fine one (the time acceleration is not among them: its effect
+# on t_L, t_R is measured to be < 0.3 %, docs/units.md, and the kS study needs its own)
+RES_KEYS = ("radius_lattice", "mesh_frequency")
 
 
 def _close(a: Any, b: float, rel: float = REL) -> np.ndarray:
@@ -122,6 +124,12 @@ class Study:
         except (OSError, ValueError):
             return None
 
+    def with_timeseries(self, picks: dict[str, list[pd.Series]]) -> dict[str, list[pd.Series]]:
+        return {
+            s: [r for r in rows if (self.root / str(r["path"]) / "timeseries.csv").is_file()]
+            for s, rows in picks.items()
+        }
+
     def representative(self, setup: str, mu: float | None = None) -> list[pd.Series]:
         """One row per mu_m (or for one mu_m) at the load strength most mu_m values share, the
         median one of those: the curves of Figs. 1 and 4."""
@@ -178,7 +186,7 @@ def _errbar(ax: Any, x: Any, y: Any, yerr: Any, colour: str, label: str | None) 
 
 def fig_deformation(st: Study) -> FigureResult:
     r = FigureResult("fig1_deformation", "Fig. 1: D(t) for the three loads, one curve per mu_m")
-    picks = {s: st.representative(s) for s in SETUPS}
+    picks = st.with_timeseries({s: st.representative(s) for s in SETUPS})
     if not any(picks.values()):
         r.missing = "done points with kS = 5.3e-6 N/m and their timeseries.csv"
         return r
@@ -264,7 +272,7 @@ def fig_phi(st: Study) -> FigureResult:
     r = FigureResult(
         "fig4_phi_Dav", "Fig. 4: phi(t) for the three loads at mu_m = 3.18e-7 N s/m; D_av vs sigma"
     )
-    picks = {s: st.representative(s, PHI_MU) for s in SETUPS}
+    picks = st.with_timeseries({s: st.representative(s, PHI_MU) for s in SETUPS})
     d = st.default_ks()
     if not any(picks.values()) and not len(d):
         r.missing = "done points (phi(t) needs mu_m = 3.18e-7 N s/m)"
@@ -535,7 +543,7 @@ def fig_loglin(st: Study) -> FigureResult:
     r = FigureResult(
         "esi_D_over_Dav_loglin", "ESI: 1 - D/D_av (loading) and D/D_av (relaxation), log-lin"
     )
-    picks = {s: st.representative(s) for s in SETUPS}
+    picks = st.with_timeseries({s: st.representative(s) for s in SETUPS})
     if not any(picks.values()):
         r.missing = "done points with kS = 5.3e-6 N/m and their timeseries.csv"
         return r

@@ -192,7 +192,9 @@ def _slug(value: Any) -> str:
         text = "x".join(_slug(v) for v in value)
     else:
         text = str(value)
-    text = re.sub(r"\s+", "", text).replace("/", "_").replace("^", "")
+    # "123 1/s" -> "123_1pers", "1.59e-7 N s/m" -> "1.59e-7Nsperm": unambiguous and short
+    text = re.sub(r"(?<=\d)\s+(?=\d)", "_", text)
+    text = re.sub(r"\s+", "", text).replace("/", "per").replace("^", "")
     return re.sub(r"[^A-Za-z0-9.+=_-]", "_", text)
 
 
@@ -420,13 +422,18 @@ def _resolve(
 
 
 def load_sweep(
-    spec: str | os.PathLike | Mapping[str, Any], root: str | os.PathLike | None = None
+    spec: str | os.PathLike | Mapping[str, Any],
+    root: str | os.PathLike | None = None,
+    solver_checks: bool = True,
 ) -> Sweep:
     """Read a sweep file (or an already-parsed mapping), resolve and validate every point.
 
     ``root`` is the directory relative ``base`` paths are read from (default: the sweep file's
     directory, or the current directory for a mapping). Any bad point raises ConfigError naming
-    the point and the reason; nothing is run or written."""
+    the point and the reason; nothing is run or written. ``solver_checks=False`` skips the
+    derived-setting checks of Simulation (the configuration schema is still checked; the cost
+    estimate then takes dt from rbcflow.units): for quick looks at large sweeps only, since
+    `rbcflow sweep` always makes them."""
     if isinstance(spec, Mapping):
         data: dict[str, Any] = dict(spec)
         source = "<sweep>"
@@ -476,17 +483,21 @@ def load_sweep(
             )
         seen[pname] = d.where
         try:
-            sim = _validate(cfg)
+            sim = _validate(cfg) if solver_checks else None
         except RbcflowError as exc:
             raise ConfigError(f"point {pname}", _describe(overrides), str(exc), source) from None
-        est, mx, est_s, max_s = estimate_cost(cfg, sim.units.time_unit)
+        if sim is not None:
+            dt, sigma = sim.units.time_unit, float(sim.sigma())
+        else:
+            dt, sigma = _dt(cfg), cfg.load.strength * sigma_per_strength(cfg)[0]
+        est, mx, est_s, max_s = estimate_cost(cfg, dt)
         points.append(
             Point(
                 name=pname,
                 overrides=overrides,
                 config=cfg.to_dict(),
                 base=base_path,
-                sigma_Pa=float(sim.sigma()),
+                sigma_Pa=sigma,
                 est_steps=est,
                 max_steps=mx,
                 est_core_s=est_s,
@@ -504,6 +515,16 @@ def _validate(cfg: RunConfig) -> Any:
     from rbcflow.simulation import Simulation
 
     return Simulation(cfg)
+
+
+def _dt(cfg: RunConfig) -> float:
+    from rbcflow.units import LatticeUnits
+
+    c, n, f = cfg.cell, cfg.numerics, cfg.fluid
+    units = LatticeUnits.from_cell(
+        c.radius, n.radius_lattice, f.mu_out, f.rho, n.tau, n.time_acceleration
+    )
+    return float(units.time_unit)
 
 
 def _describe(overrides: Mapping[str, Any]) -> str:
