@@ -176,14 +176,17 @@ def report(directory: str | os.PathLike, out: str | os.PathLike | None = None) -
     return make_report(directory, out)
 
 
+_API_OVER_MODULES = frozenset({"report", "sweep"})
+
+
 class _Package(types.ModuleType):
-    """``rbcflow.report`` is the API function above, and also the name of the submodule with the
-    single-run plot (rbcflow/report.py, which the runner imports). Importing a submodule sets it
-    as an attribute of its package; this keeps the function there, the module being reachable as
-    ``sys.modules["rbcflow.report"]`` (what ``from rbcflow.report import ...`` uses)."""
+    """``rbcflow.report`` and ``rbcflow.sweep`` are the API functions above and also submodules
+    (rbcflow/report.py, the single-run plot the runner imports; rbcflow/sweep.py). Importing a
+    submodule sets it as an attribute of its package; this keeps the functions there, the modules
+    staying reachable through ``sys.modules`` (what ``from rbcflow.sweep import ...`` uses)."""
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name == "report" and isinstance(value, types.ModuleType):
+        if name in _API_OVER_MODULES and isinstance(value, types.ModuleType):
             return
         super().__setattr__(name, value)
 

@@ -540,9 +540,14 @@ def _coordinate(sweep: Sweep, out: Path, state: State, opts: SweepOptions, write
             state.save()
         table()
     done = sum(disk_status(point_dir(out, p.name)) == "done" for p in sweep.points)
+    failed = [
+        p.name
+        for p in sweep.points
+        if p.name in failed_final or (disk_status(point_dir(out, p.name)) in ("failed", "blocked"))
+    ]
     opts.echo(
         f"rbcflow sweep {sweep.name}: {done} of {len(sweep.points)} points done, "
-        f"{len(failed_final)} failed; table in {out / 'results.csv'}"
+        f"{len(failed)} failed; table in {out / 'results.csv'}"
     )
     if stop_signal:
         opts.echo(
@@ -550,7 +555,7 @@ def _coordinate(sweep: Sweep, out: Path, state: State, opts: SweepOptions, write
             "checkpointed; rerun the same command to continue"
         )
         return 128 + stop_signal[0]
-    return 1 if failed_final else 0
+    return 1 if failed else 0
 
 
 def _task(out: Path, name: str, threads: int, state: State, opts: SweepOptions) -> dict:
