@@ -44,6 +44,7 @@ REL = 0.02  # relative tolerance when matching a value of the table to a target
 # what tells a coarse point from a fine one (the time acceleration is not among them: its effect
 # on t_L, t_R is measured to be < 0.3 %, docs/units.md, and the kS study needs its own)
 RES_KEYS = ("radius_lattice", "mesh_frequency")
+STATUS_ORDER = ("done", "running", "interrupted", "failed", "pending")
 
 
 def _close(a: Any, b: float, rel: float = REL) -> np.ndarray:
@@ -755,7 +756,7 @@ def make_report(root: str | os.PathLike, out: str | os.PathLike | None = None) -
         "# Results",
         "",
         f"From the table of `{rootp}` ({len(t)} points: "
-        + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+        + ", ".join(f"{counts[s]} {s}" for s in STATUS_ORDER if s in counts)
         + ").",
         f"Main resolution: {_resolution_text(st)} ({len(st.main)} done points).",
         f"Wall time of the done runs: {fmt(done['wall_time_s'].sum() / 3600, 3)} h summed over "
