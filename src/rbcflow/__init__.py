@@ -51,9 +51,7 @@ def _overrides(set_: Sequence[str] | None, kwargs: Mapping[str, Any]) -> list[st
     return items
 
 
-def load_config(
-    path: str | os.PathLike | None = None, overrides: Sequence[str] = ()
-) -> RunConfig:
+def load_config(path: str | os.PathLike | None = None, overrides: Sequence[str] = ()) -> RunConfig:
     """Read, override and validate a run configuration (``path=None``: the embedded default).
 
     ``overrides`` are ``"key=value"`` strings as for ``rbcflow run --set``. Returns a frozen
