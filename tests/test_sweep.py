@@ -1,7 +1,7 @@
 """`rbcflow sweep`: grid expansion, sigma conversion, up-front validation, the run loop (resume,
 retry, SIGINT, a child killed with SIGKILL), the Dask path and the table.
 
-Runs are the tiny stretching runs of test_runner.py (R = 5, n = 5, 3 ms + 3 ms), a few seconds
+Runs are the tiny stretching runs of test_runner.py (R = 5, n = 5, 1 ms + 1 ms at a = 6), a few seconds
 each; every sweep here has two or three of them.
 """
 
@@ -33,13 +33,13 @@ TINY = {
     "setup": "stretch",
     "cell": {"mu_m": 0},
     "load": {"strength": "30 pN"},
-    "numerics": {"radius_lattice": 5, "mesh_frequency": 5, "time_acceleration": 20},
+    "numerics": {"radius_lattice": 5, "mesh_frequency": 5, "time_acceleration": 6},
     "protocol": {
-        "max_load_time": "3 ms",
-        "max_relax_time": "3 ms",
-        "sample_interval": "20 us",
+        "max_load_time": "1 ms",
+        "max_relax_time": "1 ms",
+        "sample_interval": "6 us",
     },
-    "output": {"snapshot_interval": "1 ms", "checkpoint_interval": 0},
+    "output": {"snapshot_interval": "0.3 ms", "checkpoint_interval": 0},
 }
 
 
@@ -120,7 +120,7 @@ def test_sigma_conversion_matches_the_definitions():
                 "base": os.fspath(EXAMPLES / f"{s}.toml"),
                 "setup": s,
                 "sigma": "0.05 Pa",
-                "numerics.time_acceleration": 10,
+                "numerics.time_acceleration": 5,
             }
             for s in ("shear", "fourroll")
         ],
@@ -134,10 +134,10 @@ def test_sigma_conversion_matches_the_definitions():
         assert p.config["load"]["strength"] == pytest.approx(sigma * area, rel=1e-12)
         assert p.sigma_Pa == pytest.approx(sigma, rel=1e-12)  # what the solver will report
         assert "F = sigma * A" in p.conversion
-    shear = sw.point("shear__setup=shear__time_acceleration=10__sigma=0.05Pa")
+    shear = sw.point("shear__setup=shear__time_acceleration=5__sigma=0.05Pa")
     assert shear.config["load"]["strength"] == pytest.approx(0.05 / (2 * mu_out), rel=1e-12)
     assert "2 mu_out" in shear.conversion
-    four = sw.point("fourroll__setup=fourroll__time_acceleration=10__sigma=0.05Pa")
+    four = sw.point("fourroll__setup=fourroll__time_acceleration=5__sigma=0.05Pa")
     assert four.config["load"]["strength"] == pytest.approx(0.05 / mu_out, rel=1e-12)
     assert four.sigma_Pa == pytest.approx(0.05)
 
@@ -278,7 +278,7 @@ def _started(out: Path, name: str) -> bool:
 def test_sigint_stops_cleanly_and_a_killed_child_is_resumed(tmp_path):
     extra = '[grid]\n"load.strength" = ["20 pN", "35 pN"]\n'
     f = tmp_path / "sweep.toml"
-    slow = {**TINY, "protocol": {**TINY["protocol"], "max_load_time": "6 ms"}}
+    slow = {**TINY, "protocol": {**TINY["protocol"], "max_load_time": "2 ms"}}
     f.write_text(_toml(slow, extra))
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=os.fspath(PACKAGE_ROOT))
