@@ -115,6 +115,12 @@ def test_time_ratio_propagation():
     summary = fit_summary(fit_L, fit_R)
     assert summary["t_ratio"] == ratio and summary["t_L_cos"] is None
     assert summary["t_R_err"] == fit_R.errors["t_R"]
+    # a phase whose fit failed leaves its own keys and t~ empty, never the other phase's
+    only_L = fit_summary(fit_L, None)
+    assert only_L["t_L"] == fit_L["t_L"] and only_L["delta_L_err"] == fit_L.errors["delta_L"]
+    assert only_L["t_R"] is None and only_L["t_R_err"] is None and only_L["t_ratio"] is None
+    only_R = fit_summary(None, fit_R)
+    assert only_R["t_R"] == fit_R["t_R"] and only_R["t_L"] is None and only_R["t_ratio"] is None
 
 
 def test_evaluate_matches_model():

@@ -171,6 +171,19 @@ def test_summary_has_every_key_with_sane_values(baseline: Path) -> None:
     assert s["t_L_cos"] is None and s["t_L_cos_err"] is None  # L1 fit for stretching
     assert s["rbcflow_version"] == rbcflow.__version__
     assert s["config"]["numerics"]["radius_lattice"] == 5.0
+    # both phases hit their time limits (1.2 ms against t_L ~ 1 ms and t_R ~ 3 ms at this
+    # size): the fits are still reported, flagged by converged = false, and the summary names
+    # each limit to raise with a value above the one used
+    assert not s["loading"]["converged"] and s["loading"]["reason"] == "max_load_time"
+    assert not s["relaxation"]["converged"] and s["relaxation"]["reason"] == "max_relax_time"
+    hints = s["limits_to_raise"]
+    assert len(hints) == 2
+    assert "raise protocol.max_load_time" in hints[0]
+    assert "raise protocol.max_relax_time" in hints[1]
+    for hint in hints:
+        wanted = float(hint.split("to about ")[1].split(" s")[0])
+        assert wanted > 1.2e-3
+    assert s["d_rest"] == pytest.approx(0.0, abs=1e-12)
     print(
         f"tiny stretch: D_av = {s['D_av']:.4g}, t_L = {s['t_L']:.4g} +- {s['t_L_err']:.2g} s, "
         f"t_R = {s['t_R']:.4g} +- {s['t_R_err']:.2g} s, t_ratio = {s['t_ratio']:.4g}, "

@@ -1,8 +1,8 @@
 """`rbcflow sweep`: grid expansion, sigma conversion, up-front validation, the run loop (resume,
 retry, SIGINT, a child killed with SIGKILL), the Dask path and the table.
 
-Runs are the tiny stretching runs of test_runner.py (R = 5, n = 5, 1 ms + 1 ms at a = 6), a few seconds
-each; every sweep here has two or three of them.
+Runs are the tiny stretching runs of test_runner.py (R = 5, n = 5, 1 ms + 1 ms at a = 6), a few
+seconds each; every sweep here has two or three of them.
 """
 
 from __future__ import annotations
