@@ -48,7 +48,7 @@ MAX_LATTICE_NODES = 1_000_000_000
 
 @functools.lru_cache(maxsize=1)
 def unit_registry() -> pint.UnitRegistry:
-    """The one pint registry rbcflow uses (quantities from two registries cannot be mixed)."""
+    """Return the one pint registry rbcflow uses (two registries' quantities cannot mix)."""
     return pint.UnitRegistry()
 
 
@@ -71,6 +71,7 @@ class Key:
     doc: str = ""
 
     def range_text(self) -> str:
+        """Describe the allowed values, e.g. ``"> 0 N/m and <= 1 N/m"`` or ``"one of bgk, trt"``."""
         if self.kind == "choice":
             return "one of " + ", ".join(self.choices)
         parts = []
@@ -180,17 +181,25 @@ def all_keys() -> list[str]:
 
 @dataclass(frozen=True)
 class FluidConfig:
+    """The ``[fluid]`` section: ``mu_out`` (Pa s), ``viscosity_ratio`` (-), ``rho`` (kg/m^3)."""
+
     mu_out: float
     viscosity_ratio: float
     rho: float
 
     @property
     def mu_in(self) -> float:
+        """Viscosity of the cytoplasm, mu_out * viscosity_ratio (Pa s)."""
         return self.mu_out * self.viscosity_ratio
 
 
 @dataclass(frozen=True)
 class CellConfig:
+    """The ``[cell]`` section: rest shape (m), moduli kS, kalpha (N/m), kB (N m), mu_m (N s/m).
+
+    ``kalpha`` is resolved (given, or ``kalpha_ratio`` x kS, 50 kS by default).
+    """
+
     radius: float
     C0: float
     C1: float
@@ -210,6 +219,8 @@ class CellConfig:
 
 @dataclass(frozen=True)
 class LoadConfig:
+    """The ``[load]`` section: ``strength`` in ``unit`` (N for stretch, 1/s for the flows)."""
+
     strength: float
     fraction: float
     unit: str  # SI unit of strength: "N" or "1/s"
@@ -218,11 +229,15 @@ class LoadConfig:
 
 @dataclass(frozen=True)
 class BoxConfig:
+    """The ``[box]`` section: ``size``, the box edge lengths (x, y, z) in m, shape (3,)."""
+
     size: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class NumericsConfig:
+    """The ``[numerics]`` section: lattice, mesh, collision, kernel and time acceleration."""
+
     radius_lattice: float
     tau: float
     mesh_frequency: int
@@ -235,6 +250,8 @@ class NumericsConfig:
 
 @dataclass(frozen=True)
 class ProtocolConfig:
+    """The ``[protocol]`` section: stop criteria (-) and time limits, sample interval (s)."""
+
     steady_tolerance: float
     oscillation_tolerance: float
     max_load_time: float
@@ -245,6 +262,8 @@ class ProtocolConfig:
 
 @dataclass(frozen=True)
 class OutputConfig:
+    """The ``[output]`` section: snapshot interval (s), fluid fields, checkpoint interval (s)."""
+
     snapshot_interval: float
     fluid_output: str
     checkpoint_interval: float
@@ -252,6 +271,21 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class RunConfig:
+    """A validated run configuration: ``setup`` and one frozen dataclass per section, SI floats.
+
+    Build it with `load_config` or `parse_config`, never by hand (they validate and resolve).
+
+    Examples
+    --------
+    >>> cfg = load_config(None, ["numerics.radius_lattice=5"])
+    >>> cfg.setup, cfg.cell.kS, cfg.box.size
+    ('stretch', 5.3e-06, (2.8e-05, 1.2e-05, 1.2e-05))
+    >>> cfg.box_nodes()
+    (36, 15, 15)
+    >>> RunConfig.from_dict(cfg.to_dict()) == cfg
+    True
+    """
+
     setup: str
     fluid: FluidConfig
     cell: CellConfig
@@ -264,7 +298,7 @@ class RunConfig:
 
     @property
     def lattice_spacing(self) -> float:
-        """dx = r / R (m)."""
+        """Lattice spacing dx = r / R (m)."""
         return self.cell.radius / self.numerics.radius_lattice
 
     @property
@@ -274,8 +308,11 @@ class RunConfig:
 
     @property
     def response_time(self) -> float:
-        """t_cell = (mu_out r + mu_m) / G (s), G the small-strain shear modulus of the chosen
-        elastic law (kS; kS/3 for the paper's printed form): the cell's viscoelastic time."""
+        """The cell's viscoelastic response time t_cell = (mu_out r + mu_m) / G (s).
+
+        G is the small-strain shear modulus of the chosen elastic law (kS; kS/3 for the paper's
+        printed form).
+        """
         from rbcflow.membrane import MembraneParams
 
         law = MembraneParams(
@@ -290,7 +327,7 @@ class RunConfig:
         return (n[0], n[1], n[2])
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved configuration: TOML-shaped, every value an SI float, int or string."""
+        """Return the resolved configuration: TOML-shaped, every value an SI float, int or str."""
         out: dict[str, Any] = {"setup": self.setup}
         for section in SCHEMA:
             values = asdict(getattr(self, section))
@@ -604,7 +641,7 @@ sample_interval = "20 us"
 
 
 def default_config() -> RunConfig:
-    """The configuration ``rbcflow run`` uses without a CONFIG file."""
+    """Return the configuration ``rbcflow run`` uses without a CONFIG file (`DEFAULT_TOML`)."""
     return load_config(None)
 
 

@@ -41,8 +41,10 @@ class OutputError(RbcflowError):
 
     @classmethod
     def from_os(cls, setting: str, path: Any, exc: OSError) -> OutputError:
-        """From the OSError of the failed write: its reason and, where it names one, the
-        file or directory it failed on."""
+        """Build it from the OSError of the failed write.
+
+        The reason is the OSError's, with the file or directory it failed on where it names one.
+        """
         reason = exc.strerror or str(exc)
         if exc.filename is not None and str(exc.filename) != str(path):
             reason = f"{reason} ({exc.filename})"
@@ -60,8 +62,10 @@ class InstabilityError(RbcflowError, RuntimeError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM arrived while nothing was on disk yet (a run's set-up): the CLI says so
-    in one line and exits 128 + signum."""
+    """SIGINT or SIGTERM arrived while nothing was on disk yet (a run's set-up).
+
+    The CLI says so in one line and exits 128 + signum.
+    """
 
     def __init__(self, signum: int, message: str):
         self.signum = signum
