@@ -283,7 +283,7 @@ def sweep(
     Returns
     -------
     pandas.DataFrame
-        The results table, one row per point (shape: points x 48 columns), SI columns:
+        The results table, shape (points, columns), one row per point, SI columns:
         ``point``, ``status``, ``load`` (N or 1/s), ``sigma_Pa`` (Pa), ``mu_m`` (N s/m),
         ``kS`` (N/m), ``D_av``, ``t_L``, ``t_R`` (s), ... (docs/study.md); NaN for a failed
         fit. Also written to ``out/results.csv`` and ``out/results.parquet``.
