@@ -35,10 +35,9 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     _require_docs_tools()
     out = tmp_path_factory.mktemp("site")
     env = dict(os.environ, RBCFLOW_DOCS_EXECUTE="false", NO_MKDOCS_2_WARNING="1")
-    src = ROOT / "src"
-    if (src / "rbcflow" / "__init__.py").exists():
-        # the hook imports rbcflow.config: the one under test, also from a source tree
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(src), env.get("PYTHONPATH")) if p)
+    # The hook imports rbcflow.config: the one under test (a source tree or the installed one).
+    package_root = str(Path(rbcflow.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
     proc = subprocess.run(
         [
             sys.executable,

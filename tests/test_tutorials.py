@@ -22,6 +22,9 @@ nbclient = pytest.importorskip(
 )
 pytest.importorskip("ipykernel", reason="the tutorials need ipykernel: pip install '.[docs]'")
 
+import rbcflow  # noqa: E402 - after the skips: they say what is missing first
+
+PACKAGE_ROOT = Path(rbcflow.__file__).resolve().parents[1]
 TUTORIALS = Path(__file__).resolve().parents[1] / "docs" / "tutorials"
 NAMES = ["first_run", "sweep_and_report", "own_cell_and_load"]
 
@@ -33,12 +36,12 @@ def test_every_tutorial_is_tested() -> None:
 @pytest.mark.parametrize("name", NAMES)
 def test_tutorial_runs(name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     nb = jupytext.read(TUTORIALS / f"{name}.py")
-    # The kernel is started from this environment, so it imports the rbcflow under test (from
-    # the source tree when the tests run from it). Its figures are inline PNGs, no display.
-    src = Path(__file__).resolve().parents[1] / "src"
+    # The kernel is started from this environment; PYTHONPATH makes it import the rbcflow under
+    # test (a source tree with its built extension, or the installed package). Its figures are
+    # inline PNGs, no display needed.
+    root = str(PACKAGE_ROOT)
     path = os.environ.get("PYTHONPATH", "")
-    if (src / "rbcflow" / "__init__.py").exists() and str(src) not in path.split(os.pathsep):
-        monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(src), path) if p))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (root, path) if p))
     client = nbclient.NotebookClient(
         nb,
         timeout=600,
