@@ -200,6 +200,17 @@ def test_examples_load(name):
 
 
 def test_docs_list_every_key():
-    doc = (EXAMPLES.parent / "docs" / "configuration.md").read_text()
-    missing = [k for k in all_keys() if f"`{k}`" not in doc]
+    # The site's key table is generated from the schema (tools/docs_hooks.py, run by mkdocs);
+    # the user guide's page points to it.
+    import importlib.util
+
+    root = EXAMPLES.parent
+    spec = importlib.util.spec_from_file_location("docs_hooks", root / "tools" / "docs_hooks.py")
+    hooks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hooks)
+    table = hooks.config_keys_markdown()
+    missing = [k for k in all_keys() if f"| `{k}` |" not in table]
     assert not missing, missing
+    page = (root / "docs" / "reference" / "configuration.md").read_text()
+    assert "<!-- rbcflow:config-keys -->" in page.splitlines()
+    assert "reference/configuration.md" in (root / "docs" / "configuration.md").read_text()
