@@ -130,15 +130,31 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "radius_lattice": _q("", 8.0, 4.0, 64.0, doc="R = r / dx"),
         "tau": _q("", 1.0, 0.5, 10.0, lo_open=True, doc="outside relaxation time (lattice)"),
         "mesh_frequency": Key("int", default=8, lo=2, hi=64, doc="icosphere frequency n"),
-        "collision": Key("choice", default="bgk", choices=("bgk", "trt")),
-        "precision": Key("choice", default="fp64", choices=("fp64", "fp32")),
+        "collision": Key(
+            "choice",
+            default="bgk",
+            choices=("bgk", "trt"),
+            doc="LBM collision: BGK (the paper's) or TRT with magic parameter 3/16",
+        ),
+        "precision": Key(
+            "choice",
+            default="fp64",
+            choices=("fp64", "fp32"),
+            doc="storage of the lattice populations and force (the membrane is always fp64)",
+        ),
         "ibm_kernel": Key(
             "choice",
             default="peskin4",
             choices=("peskin2", "peskin3", "peskin4"),
             doc="IBM kernel (docs/validation.md: volume conservation)",
         ),
-        "classify_every": Key("int", default=10, lo=1, hi=100000, doc="steps between inside"),
+        "classify_every": Key(
+            "int",
+            default=10,
+            lo=1,
+            hi=100000,
+            doc="lattice steps between two inside/outside classifications of the nodes",
+        ),
         "time_acceleration": _q("", 1.0, 1.0, 1000.0, doc="a: scale stiffness and load"),
     },
     "protocol": {
@@ -153,7 +169,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "output": {
         "snapshot_interval": _q("s", 0.0, 0.0, 10.0, doc="0 = only at the phase ends"),
-        "fluid_output": Key("choice", default="none", choices=("none", "slices", "volume")),
+        "fluid_output": Key(
+            "choice",
+            default="none",
+            choices=("none", "slices", "volume"),
+            doc="fluid fields with each snapshot: none, a slice through the cell, or the box",
+        ),
         "checkpoint_interval": _q("s", 300.0, 0.0, 1e6, doc="wall-clock s; 0 = signals only"),
     },
 }
