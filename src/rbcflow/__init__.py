@@ -209,13 +209,10 @@ def run(
     (0.1077..., 0.00145..., 0.00353...)
     """
     import json
-    import time
 
     from rbcflow import _core
     from rbcflow.config import apply_overrides, parse_config
-    from rbcflow.io.rundir import prepare_run_directory
-    from rbcflow.runner import Runner
-    from rbcflow.simulation import Simulation
+    from rbcflow.runner import new_run
 
     items = _overrides(set, overrides)
     if isinstance(config, Mapping):
@@ -232,10 +229,9 @@ def run(
     if threads is not None:
         _core.set_threads(threads)
     try:
-        sim = Simulation(cfg)
-        path = Path(out or f"rbcflow-{cfg.setup}-{time.strftime('%Y%m%d-%H%M%S')}")
-        rundir = prepare_run_directory(path, cfg.to_dict(), __version__)
-        code = Runner(cfg, sim, rundir, progress=progress).run()
+        runner = new_run(cfg, out, progress, None)
+        path = runner.path
+        code = runner.run()
     finally:
         _core.set_threads(before)
     if code != 0:

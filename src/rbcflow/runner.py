@@ -105,17 +105,31 @@ def main(args: argparse.Namespace) -> int:
             runner.resume()
         else:
             cfg = load_config(args.config, args.overrides)
-            out = args.out or f"rbcflow-{cfg.setup}-{time.strftime('%Y%m%d-%H%M%S')}"
-            # the output place is checked before the set-up, which can take minutes
-            check_new_run_directory(out)
-            check_writable("--out", out)
-            est = announce_estimate(cfg)
-            sim = Simulation(cfg)  # every derived setting is checked before the directory is made
-            signals.defer()
-            rundir = prepare_run_directory(out, cfg.to_dict(), __version__)
-            rundir.set_status("running", estimate=est.to_dict())
-            runner = Runner(cfg, sim, rundir, not args.no_progress, signals, est)
+            runner = new_run(cfg, args.out, not args.no_progress, signals)
         return runner.run()
+
+
+def default_run_directory(cfg: RunConfig) -> str:
+    return f"rbcflow-{cfg.setup}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def new_run(
+    cfg: RunConfig, out: str | os.PathLike | None, progress: bool, signals: RunSignals | None
+) -> Runner:
+    """Check the output place, announce the estimate, set the run up and make its directory:
+    the start of `rbcflow run` and of `rbcflow.run` alike (``signals`` None: the caller's own
+    SIGINT handling, e.g. a notebook's)."""
+    out = out or default_run_directory(cfg)
+    # the output place is checked before the set-up, which can take minutes
+    check_new_run_directory(out)
+    check_writable("--out", out)
+    est = announce_estimate(cfg)
+    sim = Simulation(cfg)  # every derived setting is checked before the directory is made
+    if signals is not None:
+        signals.defer()
+    rundir = prepare_run_directory(out, cfg.to_dict(), __version__)
+    rundir.set_status("running", estimate=est.to_dict())
+    return Runner(cfg, sim, rundir, progress, signals, est)
 
 
 def announce_estimate(cfg: RunConfig) -> RunEstimate:
