@@ -409,17 +409,21 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Iterable[str]) -> dict[st
             raise ConfigError("--set", item, "expected KEY=VALUE, e.g. cell.mu_m='1.59e-7 N s/m'")
         if key not in all_keys():
             raise ConfigError(key, text, _unknown_key_text(key), source="--set")
-        value = _parse_override_value(text)
-        if "." in key:
-            section, name = key.split(".", 1)
-            sub = out.get(section)
-            if not isinstance(sub, dict):
-                sub = {}
-                out[section] = sub
-            sub[name] = value
-        else:
-            out[key] = value
+        set_dotted(out, key, _parse_override_value(text))
     return out
+
+
+def set_dotted(raw: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``raw["cell"]["mu_m"] = value`` for ``key = "cell.mu_m"`` (a top key: ``raw[key]``)."""
+    if "." in key:
+        section, name = key.split(".", 1)
+        sub = raw.get(section)
+        if not isinstance(sub, dict):
+            sub = {}
+            raw[section] = sub
+        sub[name] = value
+    else:
+        raw[key] = value
 
 
 def load_config(path: str | os.PathLike | None = None, overrides: Sequence[str] = ()) -> RunConfig:

@@ -33,6 +33,7 @@ from rbcflow.config import (
     all_keys,
     parse_config,
     read_toml,
+    set_dotted,
     tomllib,
     unit_registry,
 )
@@ -159,18 +160,6 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             out[key] = v
     return out
-
-
-def _set_dotted(raw: dict[str, Any], key: str, value: Any) -> None:
-    if "." in key:
-        section, name = key.split(".", 1)
-        sub = raw.get(section)
-        if not isinstance(sub, dict):
-            sub = {}
-            raw[section] = sub
-        sub[name] = value
-    else:
-        raw[key] = value
 
 
 def _merge(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
@@ -393,7 +382,7 @@ def _resolve(
     if not raw and base_path is None:
         raw = tomllib.loads(DEFAULT_TOML)
     for key, value in draft.overrides.items():
-        _set_dotted(raw, key, value)
+        set_dotted(raw, key, value)
     info: dict[str, Any] = {"load_given": "strength", "sigma_given_Pa": None, "conversion": ""}
     setup = raw.get("setup")
     if draft.sigma is not None:
@@ -405,7 +394,7 @@ def _resolve(
         probe = _merge(raw, {"load": {"strength": 0.5 * hi}})
         per, text = sigma_per_strength(parse_config(probe, source))
         strength = float(f"{sigma / per:.15g}")
-        _set_dotted(raw, "load.strength", strength)
+        set_dotted(raw, "load.strength", strength)
         info = {"load_given": "sigma", "sigma_given_Pa": sigma, "conversion": text}
         try:
             cfg = parse_config(raw, source)
