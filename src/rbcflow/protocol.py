@@ -206,7 +206,8 @@ def timed_out_average(t: np.ndarray, d: np.ndarray, oscillating: bool) -> tuple[
 def check_relaxation(
     t: np.ndarray, d: np.ndarray, d_av: float, crit: Criteria, d_rest: float = 0.0
 ) -> str | None:
-    """ "decayed", "stalled" (settled at a residual deformation) or None (still relaxing)."""
+    """How the relaxation ended: "decayed", "stalled" (settled at a residual deformation), or
+    None while it still relaxes."""
     if len(t) < MIN_SAMPLES:
         return None
     if (d[-1] - d_rest) / (d_av - d_rest) < crit.relax_threshold:
