@@ -21,4 +21,26 @@ inline void launch_serial(index_t n, Body&& body) {
   for (index_t i = 0; i < n; ++i) body(i);
 }
 
+// One fork/join for several loops: on small meshes and lattices the fork and join of a parallel
+// region per loop cost as much as the loop. Inside the region, team_for splits a loop over the
+// team with the same static partition as launch (a barrier at its end); team_for_nowait lets
+// the threads go on to the next loop, for loops that do not depend on each other.
+template <class Region>
+inline void parallel_region(Region&& region) {
+#pragma omp parallel
+  region();
+}
+
+template <class Body>
+inline void team_for(index_t n, Body&& body) {
+#pragma omp for schedule(static)
+  for (index_t i = 0; i < n; ++i) body(i);
+}
+
+template <class Body>
+inline void team_for_nowait(index_t n, Body&& body) {
+#pragma omp for schedule(static) nowait
+  for (index_t i = 0; i < n; ++i) body(i);
+}
+
 }  // namespace rbcflow

@@ -141,13 +141,7 @@ class CoupledSolver {
 
   // Membrane forces at the current positions (elastic + bending + viscous + external). The
   // viscous state advances by one step, so this is called exactly once per time step.
-  double compute_forces() {
-    const double energy = mem_.elastic_forces(x_.data(), f_.data());
-    mem_.viscous_forces_step(x_.data(), 1.0, f_.data());
-    const std::int64_t n3 = 3 * nv_;
-    for (std::int64_t i = 0; i < n3; ++i) f_[i] += f_ext_[i];
-    return energy;
-  }
+  void compute_forces() { mem_.step_forces(x_.data(), 1.0, f_ext_.data(), f_.data()); }
 
   RunStatus run(std::int64_t n_steps) {
     using clock = std::chrono::steady_clock;
@@ -161,25 +155,21 @@ class CoupledSolver {
       const auto t0 = clock::now();
       compute_forces();
       const auto t1 = clock::now();
-      // Put back the background force where the last step spread vertex forces.
-      if (have_spread_) {
-        if (prev_.valid) {
-          launch(prev_.b[0] * prev_.b[1], [&](index_t row) {
-            visit_row(prev_, row, [&](std::int64_t, std::int64_t idx) {
-              set_background_force(force, phase, idx);
-            });
-          });
-        } else {
-          for_each_support(x_spread_.data(),
-                           [&](std::int64_t idx) { set_background_force(force, phase, idx); });
-        }
-      }
       // The supports of this step's vertices: spreading now and interpolation after the LBM
       // step both act at these positions.
       build_block(cur_);
+      // The background force goes back where the last step spread vertex forces: row by row
+      // over the last block, or vertex by vertex after a cell as large as the box (rare).
+      const bool restore_rows = have_spread_ && prev_.valid;
+      if (have_spread_ && !prev_.valid)
+        for_each_support(x_spread_.data(),
+                         [&](std::int64_t idx) { set_background_force(force, phase, idx); });
       if (cur_.valid) {
-        spread_block(force);
+        spread_block(force, phase, restore_rows);
       } else {
+        if (restore_rows)
+          launch(prev_.b[0] * prev_.b[1],
+                 [&](index_t row) { restore_row(prev_, row, force, phase); });
         ibm::spread_forces<T>(grid_, kernel_, nv_, x_.data(), f_.data(), force);
       }
       x_spread_ = x_;
@@ -243,32 +233,49 @@ class CoupledSolver {
     }
   }
 
-  // The nodes in the kernel supports of all vertices, as a mask over the supports' bounding box
-  // (unwrapped coordinates; a block is valid when it is no larger than the box, so its nodes
-  // are distinct lattice nodes). The vertices share nodes (2-8 times for the 2-point kernel,
-  // ~10 for the 4-point one), so spreading into the block and computing each node's velocity
-  // once for the interpolation saves most of the scattered memory traffic.
+  // The nodes in the kernel supports of all vertices, as one z range per row (fixed x and y) of
+  // the supports' bounding box (unwrapped coordinates; a block is valid when it is no larger
+  // than the box, so its nodes are distinct lattice nodes). The vertices share nodes (2-8 times
+  // for the 2-point kernel, ~10 for the 4-point one), so spreading into the block and computing
+  // each node's velocity once for the interpolation saves most of the scattered memory traffic.
+  // A row's range may include nodes between two supports (inside a thin cell): there the block
+  // holds a zero force (f + 0 = f exactly) and a velocity nobody reads, and contiguous ranges
+  // keep every pass over the block a vector loop.
   struct Block {
     bool valid = false;
     std::int64_t lo[3] = {0, 0, 0}, b[3] = {0, 0, 0}, nb = 0;
-    std::vector<std::uint8_t> mask;
-    std::vector<std::int64_t> first;  // per vertex: first support node along x, y, z (block)
-    std::vector<double> weights;      // per vertex: 4 kernel weights along x, y, z
+    std::vector<std::int32_t> row_lo, row_hi;  // per row: first and last z index (block) in use
+    std::vector<std::int64_t> first;           // per vertex: first support node along x, y, z
+    std::vector<double> weights;               // per vertex: 4 kernel weights along x, y, z
   };
 
-  // Calls visit(m, idx) for each support node of one block row (fixed x and y, along z): m is
-  // its index in the block, idx its lattice node.
+  // Calls visit(m, idx, len) for the runs of one block row's range that are contiguous in the
+  // lattice (a periodic z range wraps at most once): m is the first node's index in the block,
+  // idx its lattice node, len the run's length.
   template <class Visit>
   void visit_row(const Block& blk, std::int64_t row, Visit&& visit) const {
-    const std::uint8_t* mask = blk.mask.data() + row * blk.b[2];
+    const std::int64_t k_lo = blk.row_lo[row], k_hi = blk.row_hi[row];
+    if (k_lo > k_hi) return;
     const std::int64_t i = ibm::wrap(blk.lo[0] + row / blk.b[1], grid_.nx);
     const std::int64_t j = ibm::wrap(blk.lo[1] + row % blk.b[1], grid_.ny);
     const std::int64_t base = ibm::node_index(grid_, i, j, 0);
-    std::int64_t k = grid_.periodic_z ? ibm::wrap(blk.lo[2], grid_.nz) : blk.lo[2];
-    for (std::int64_t kc = 0; kc < blk.b[2]; ++kc) {
-      if (mask[kc]) visit(row * blk.b[2] + kc, base + k);
-      if (++k == grid_.nz) k = 0;
+    for (std::int64_t kc = k_lo; kc <= k_hi;) {
+      const std::int64_t k = grid_.periodic_z ? ibm::wrap(blk.lo[2] + kc, grid_.nz) : blk.lo[2] + kc;
+      const std::int64_t len = std::min(k_hi - kc + 1, std::int64_t(grid_.nz) - k);
+      visit(row * blk.b[2] + kc, base + k, len);
+      kc += len;
     }
+  }
+
+  void restore_row(const Block& blk, std::int64_t row, T* force, const std::uint8_t* phase) const {
+    visit_row(blk, row, [&](std::int64_t, std::int64_t idx, std::int64_t len) {
+      if (body_.empty()) {
+        T* f = force + 3 * idx;
+        for (std::int64_t m = 0; m < 3 * len; ++m) f[m] = T(0);
+      } else {
+        for (std::int64_t m = 0; m < len; ++m) set_background_force(force, phase, idx + m);
+      }
+    });
   }
 
   void build_block(Block& blk) const {
@@ -289,7 +296,9 @@ class CoupledSolver {
     }
     if (!blk.valid) return;
     blk.nb = blk.b[0] * blk.b[1] * blk.b[2];
-    blk.mask.assign(static_cast<std::size_t>(blk.nb), 0);
+    const std::size_t rows = static_cast<std::size_t>(blk.b[0] * blk.b[1]);
+    blk.row_lo.assign(rows, std::int32_t(blk.b[2]));
+    blk.row_hi.assign(rows, -1);
     // The positions do not move between spreading and interpolation: the kernel weights of
     // this step are computed once, here, for both.
     blk.first.resize(static_cast<std::size_t>(3 * nv_));
@@ -299,62 +308,85 @@ class CoupledSolver {
       for (int c = 0; c < 3; ++c)
         first[c] = ibm::weights_1d(kernel_, x_[3 * v + c], &blk.weights[12 * v + 4 * c]) -
                    blk.lo[c];
+      const std::int32_t z_lo = static_cast<std::int32_t>(first[2]);
+      const std::int32_t z_hi = z_lo + w - 1;
       for (int a = 0; a < w; ++a)
-        for (int bb = 0; bb < w; ++bb)
-          for (int c = 0; c < w; ++c)
-            blk.mask[((first[0] + a) * blk.b[1] + first[1] + bb) * blk.b[2] + first[2] + c] = 1;
+        for (int bb = 0; bb < w; ++bb) {
+          const std::size_t row = static_cast<std::size_t>((first[0] + a) * blk.b[1] + first[1] + bb);
+          blk.row_lo[row] = std::min(blk.row_lo[row], z_lo);
+          blk.row_hi[row] = std::max(blk.row_hi[row], z_hi);
+        }
     }
   }
 
-
   // f(node) += sum_v F_v delta(node - X_v): accumulated in double in the block, vertex by vertex
-  // in index order, then added to the force field once per node. The threads split the block
-  // into slabs of x planes and each adds only the contributions that land in its slab, still in
-  // vertex order, so every node's sum is the same for any number of threads.
-  void spread_block(T* force) {
+  // in index order, then added to the force field once per node, after the background force
+  // has been put back where the previous step spread. One parallel region: the threads split
+  // the block into slabs of x planes and each adds only the contributions that land in its slab,
+  // still in vertex order, so every node's sum is the same for any number of threads.
+  void spread_block(T* force, const std::uint8_t* phase, bool restore) {
+    switch (kernel_) {
+      case ibm::Kernel::Peskin2:
+        return spread_block_w<2>(force, phase, restore);
+      case ibm::Kernel::Peskin3:
+        return spread_block_w<3>(force, phase, restore);
+      case ibm::Kernel::Peskin4:
+        return spread_block_w<4>(force, phase, restore);
+    }
+  }
+
+  template <int W>
+  void spread_block_w(T* force, const std::uint8_t* phase, bool restore) {
     const Block& blk = cur_;
-    const int w = static_cast<int>(kernel_);
-    fblock_.assign(static_cast<std::size_t>(3 * blk.nb), 0.0);
+    fblock_.resize(static_cast<std::size_t>(3 * blk.nb));
     const std::int64_t parts = std::min<std::int64_t>(max_threads(), blk.b[0]);
-    launch(parts, [&](index_t p) {
-      const std::int64_t x_lo = p * blk.b[0] / parts, x_hi = (p + 1) * blk.b[0] / parts;
-      for (std::int64_t v = 0; v < nv_; ++v) {
-        const std::int64_t* first = &blk.first[3 * v];
-        if (first[0] >= x_hi || first[0] + w <= x_lo) continue;
-        const double* wx = &blk.weights[12 * v];
-        const double* wy = wx + 4;
-        const double* wz = wx + 8;
-        const double* F = &f_[3 * v];
-        const int a0 = static_cast<int>(std::max<std::int64_t>(0, x_lo - first[0]));
-        const int a1 = static_cast<int>(std::min<std::int64_t>(w, x_hi - first[0]));
-        for (int a = a0; a < a1; ++a) {
-          for (int bb = 0; bb < w; ++bb) {
-            const double wxy = wx[a] * wy[bb];
-            double* row =
-                &fblock_[3 * (((first[0] + a) * blk.b[1] + first[1] + bb) * blk.b[2] + first[2])];
-            for (int c = 0; c < w; ++c) {
-              const double wt = wxy * wz[c];
-              row[3 * c] += wt * F[0];
-              row[3 * c + 1] += wt * F[1];
-              row[3 * c + 2] += wt * F[2];
+    const std::int64_t plane = 3 * blk.b[1] * blk.b[2];
+    parallel_region([&] {
+      if (restore)
+        team_for_nowait(prev_.b[0] * prev_.b[1],
+                        [&](index_t row) { restore_row(prev_, row, force, phase); });
+      team_for(parts, [&](index_t p) {
+        const std::int64_t x_lo = p * blk.b[0] / parts, x_hi = (p + 1) * blk.b[0] / parts;
+        std::fill(fblock_.begin() + x_lo * plane, fblock_.begin() + x_hi * plane, 0.0);
+        for (std::int64_t v = 0; v < nv_; ++v) {
+          const std::int64_t* first = &blk.first[3 * v];
+          if (first[0] >= x_hi || first[0] + W <= x_lo) continue;
+          const double* wx = &blk.weights[12 * v];
+          const double* wy = wx + 4;
+          const double* wz = wx + 8;
+          // The z row of the stencil is 3 W contiguous doubles: one vector expression.
+          double wzr[3 * W], Fr[3 * W];
+          for (int c = 0; c < W; ++c)
+            for (int d = 0; d < 3; ++d) {
+              wzr[3 * c + d] = wz[c];
+              Fr[3 * c + d] = f_[3 * v + d];
+            }
+          const int a0 = static_cast<int>(std::max<std::int64_t>(0, x_lo - first[0]));
+          const int a1 = static_cast<int>(std::min<std::int64_t>(W, x_hi - first[0]));
+          for (int a = a0; a < a1; ++a) {
+            for (int bb = 0; bb < W; ++bb) {
+              const double wxy = wx[a] * wy[bb];
+              double* row =
+                  &fblock_[3 * (((first[0] + a) * blk.b[1] + first[1] + bb) * blk.b[2] + first[2])];
+#pragma omp simd
+              for (int m = 0; m < 3 * W; ++m) row[m] += (wxy * wzr[m]) * Fr[m];
             }
           }
         }
-      }
-    });
-    launch(blk.b[0] * blk.b[1], [&](index_t row) {
-      visit_row(blk, row, [&](std::int64_t m, std::int64_t idx) {
-        T* f = force + 3 * idx;
-        f[0] = T(double(f[0]) + fblock_[3 * m]);
-        f[1] = T(double(f[1]) + fblock_[3 * m + 1]);
-        f[2] = T(double(f[2]) + fblock_[3 * m + 2]);
+      });
+      team_for(blk.b[0] * blk.b[1], [&](index_t row) {
+        visit_row(blk, row, [&](std::int64_t m, std::int64_t idx, std::int64_t len) {
+          T* f = force + 3 * idx;
+          const double* fb = &fblock_[3 * m];
+#pragma omp simd
+          for (std::int64_t q = 0; q < 3 * len; ++q) f[q] = T(double(f[q]) + fb[q]);
+        });
       });
     });
   }
 
   // u at every vertex, u = sum over its support of delta * u_node (MODEL.md section 6): each
-  // support node's velocity computed once into the block, then every vertex sums its stencil in
-  // the order of ibm::interpolate_vertex.
+  // support node's velocity computed once into the block, then every vertex sums its stencil.
   void interpolate_velocities() {
     const Block& blk = cur_;
     if (!blk.valid) {
@@ -367,48 +399,57 @@ class CoupledSolver {
           u_.data());
       return;
     }
-    const int w = static_cast<int>(kernel_);
+    switch (kernel_) {
+      case ibm::Kernel::Peskin2:
+        return interpolate_block_w<2>();
+      case ibm::Kernel::Peskin3:
+        return interpolate_block_w<3>();
+      case ibm::Kernel::Peskin4:
+        return interpolate_block_w<4>();
+    }
+  }
+
+  template <int W>
+  void interpolate_block_w() {
+    const Block& blk = cur_;
     ublock_.resize(static_cast<std::size_t>(3 * blk.nb));
-    // Row by row along z, from the first to the last support node of the row (the lattice's
-    // z lines are contiguous, so each row is one vectorised line_velocity call per z segment).
-    launch(blk.b[0] * blk.b[1], [&](index_t row) {
-      const std::uint8_t* mask = blk.mask.data() + row * blk.b[2];
-      std::int64_t first = 0, last = blk.b[2] - 1;
-      while (first <= last && !mask[first]) ++first;
-      while (last >= first && !mask[last]) --last;
-      if (first > last) return;
-      const int i = static_cast<int>(ibm::wrap(blk.lo[0] + row / blk.b[1], grid_.nx));
-      const int j = static_cast<int>(ibm::wrap(blk.lo[1] + row % blk.b[1], grid_.ny));
-      double* out = &ublock_[3 * row * blk.b[2]];
-      for (std::int64_t kc = first; kc <= last;) {
-        const std::int64_t k =
-            grid_.periodic_z ? ibm::wrap(blk.lo[2] + kc, grid_.nz) : blk.lo[2] + kc;
-        const std::int64_t len = std::min(last - kc + 1, std::int64_t(grid_.nz) - k);
-        lat_.line_velocity(i, j, static_cast<int>(k), static_cast<int>(len), out + 3 * kc);
-        kc += len;
-      }
-    });
-    launch(nv_, [&](index_t v) {
-      const double* wx = &blk.weights[12 * v];
-      const double* wy = wx + 4;
-      const double* wz = wx + 8;
-      const std::int64_t fi = blk.first[3 * v], fj = blk.first[3 * v + 1], fk = blk.first[3 * v + 2];
-      double acc[3] = {0.0, 0.0, 0.0};
-      for (int a = 0; a < w; ++a) {
-        for (int bb = 0; bb < w; ++bb) {
-          const double wxy = wx[a] * wy[bb];
-          const double* row = &ublock_[3 * (((fi + a) * blk.b[1] + fj + bb) * blk.b[2] + fk)];
-          for (int c = 0; c < w; ++c) {
-            const double wt = wxy * wz[c];
-            acc[0] += wt * row[3 * c];
-            acc[1] += wt * row[3 * c + 1];
-            acc[2] += wt * row[3 * c + 2];
+    parallel_region([&] {
+      // Row by row along z over the row's range (the lattice's z lines are contiguous, so each
+      // run is one vectorised line_velocity call).
+      team_for(blk.b[0] * blk.b[1], [&](index_t row) {
+        const int i = static_cast<int>(ibm::wrap(blk.lo[0] + row / blk.b[1], grid_.nx));
+        const int j = static_cast<int>(ibm::wrap(blk.lo[1] + row % blk.b[1], grid_.ny));
+        visit_row(blk, row, [&](std::int64_t m, std::int64_t idx, std::int64_t len) {
+          const int k = static_cast<int>(idx - ibm::node_index(grid_, i, j, 0));
+          lat_.line_velocity(i, j, k, static_cast<int>(len), &ublock_[3 * m]);
+        });
+      });
+      team_for(nv_, [&](index_t v) {
+        const double* wx = &blk.weights[12 * v];
+        const double* wy = wx + 4;
+        const double* wz = wx + 8;
+        const std::int64_t fi = blk.first[3 * v], fj = blk.first[3 * v + 1],
+                           fk = blk.first[3 * v + 2];
+        double wzr[3 * W], acc[3 * W];
+        for (int c = 0; c < W; ++c)
+          for (int d = 0; d < 3; ++d) {
+            wzr[3 * c + d] = wz[c];
+            acc[3 * c + d] = 0.0;
+          }
+        for (int a = 0; a < W; ++a) {
+          for (int bb = 0; bb < W; ++bb) {
+            const double wxy = wx[a] * wy[bb];
+            const double* row = &ublock_[3 * (((fi + a) * blk.b[1] + fj + bb) * blk.b[2] + fk)];
+#pragma omp simd
+            for (int m = 0; m < 3 * W; ++m) acc[m] += (wxy * wzr[m]) * row[m];
           }
         }
-      }
-      u_[3 * v] = acc[0];
-      u_[3 * v + 1] = acc[1];
-      u_[3 * v + 2] = acc[2];
+        for (int d = 0; d < 3; ++d) {
+          double u = 0.0;
+          for (int c = 0; c < W; ++c) u += acc[3 * c + d];
+          u_[3 * v + d] = u;
+        }
+      });
     });
   }
 

@@ -213,6 +213,7 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
         jz[k] += ez * v;
       }
     }
+#pragma omp simd
     for (int k = 0; k < m; ++k) {
       const double rho = 1.0 + drho[k];
       const T* f = F + 3 * (c0 + k);

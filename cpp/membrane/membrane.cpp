@@ -60,6 +60,24 @@ Membrane::Membrane(std::int64_t nv, const double* x_ref, std::int64_t nt, const 
   edge_energy_.assign(ne, 0.0);
 }
 
+namespace {
+// Kernel body of the gather for vertex v: its slots of the triangle buffer (3 doubles each), then
+// of the edge buffer, in ascending element order; plus add[v] (nullable) or the old f[v].
+inline void gather_vertex(index_t v, const double* tb, const std::int64_t* vts,
+                          const std::int64_t* vtl, const double* eb, const std::int64_t* ves,
+                          const std::int64_t* vel, const double* add, bool accumulate, double* f) {
+  double s[3] = {0.0, 0.0, 0.0};
+  for (std::int64_t k = vts[v]; k < vts[v + 1]; ++k)
+    for (int c = 0; c < 3; ++c) s[c] += tb[3 * vtl[k] + c];
+  if (eb)
+    for (std::int64_t k = ves[v]; k < ves[v + 1]; ++k)
+      for (int c = 0; c < 3; ++c) s[c] += eb[3 * vel[k] + c];
+  if (add)
+    for (int c = 0; c < 3; ++c) s[c] += add[3 * v + c];
+  for (int c = 0; c < 3; ++c) f[3 * v + c] = accumulate ? f[3 * v + c] + s[c] : s[c];
+}
+}  // namespace
+
 void Membrane::gather(const std::vector<double>& tri_buf, const std::vector<double>* edge_buf,
                       double* f, bool add) const {
   const double* tb = tri_buf.data();
@@ -68,14 +86,41 @@ void Membrane::gather(const std::vector<double>& tri_buf, const std::vector<doub
   const std::int64_t* vtl = vt_slot_.data();
   const std::int64_t* ves = ve_start_.data();
   const std::int64_t* vel = ve_slot_.data();
-  launch(nv_, [=](index_t v) {
-    double s[3] = {0.0, 0.0, 0.0};
-    for (std::int64_t k = vts[v]; k < vts[v + 1]; ++k)
-      for (int c = 0; c < 3; ++c) s[c] += tb[3 * vtl[k] + c];
-    if (eb)
-      for (std::int64_t k = ves[v]; k < ves[v + 1]; ++k)
-        for (int c = 0; c < 3; ++c) s[c] += eb[3 * vel[k] + c];
-    for (int c = 0; c < 3; ++c) f[3 * v + c] = add ? f[3 * v + c] + s[c] : s[c];
+  launch(nv_, [=](index_t v) { gather_vertex(v, tb, vts, vtl, eb, ves, vel, nullptr, add, f); });
+}
+
+void Membrane::step_forces(const double* x, double dt, const double* f_add, double* f) {
+  const std::int32_t* tri = tri_.data();
+  const TriangleRef* ref = ref_.data();
+  const SkalakCoeffs sk = sk_;
+  const bool viscous = p_.mu_s > 0.0 || p_.mu_d > 0.0;
+  const ViscousCoeffs vc{p_.k_prime, p_.mu_s, p_.mu_d};
+  double* st = visc_state_.data();
+  double* tb = tri_buf_.data();
+  const std::int32_t* ed = edges_.data();
+  const std::int32_t* op = opp_.data();
+  const double* th0 = theta0_.data();
+  const double kB = p_.kB;
+  double* eb = edge_buf_.data();
+  const std::int64_t* vts = vt_start_.data();
+  const std::int64_t* vtl = vt_slot_.data();
+  const std::int64_t* ves = ve_start_.data();
+  const std::int64_t* vel = ve_slot_.data();
+  const std::int64_t nt = nt_, ne = ne_, nv = nv_;
+  parallel_region([&] {
+    team_for_nowait(nt, [&](index_t t) {
+      double f0[3], f1[3], g[3], S[3];
+      const std::int32_t* tv = tri + 3 * t;
+      deformation_gradient(x, tv[0], tv[1], tv[2], ref[t], f0, f1);
+      cauchy_green(f0, f1, g);
+      skalak_stress(g, ref[t], sk, S, nullptr);
+      if (viscous) sls_stress_step(g, ref[t], vc, dt, st + kViscousState * t, S);
+      forces_from_dWdG(f0, f1, S, ref[t], tb + 9 * t);
+    });
+    team_for(ne, [&](index_t e) {
+      bending_edge(x, ed + 2 * e, op + 2 * e, th0[e], kB, eb + 12 * e, nullptr);
+    });
+    team_for(nv, [&](index_t v) { gather_vertex(v, tb, vts, vtl, eb, ves, vel, f_add, false, f); });
   });
 }
 

@@ -35,6 +35,13 @@ class Membrane {
   // time step, after elastic_forces, with the same x). mu_s = mu_d = 0 adds nothing.
   void viscous_forces_step(const double* x, double dt, double* f);
 
+  // One time step's forces: elastic (Skalak + bending) + SLS viscous (its state advanced by dt)
+  // + f_add (nullable: the external load), written into f. The same physics as elastic_forces
+  // then viscous_forces_step, in one triangle pass, one edge pass and one gather, in one
+  // parallel region. The triangle's elastic and viscous dW/dG are summed before the vertex
+  // forces, so the bits differ from the two-call path at rounding level.
+  void step_forces(const double* x, double dt, const double* f_add, double* f);
+
   // viscous state for checkpoints: per triangle [E_prev(3: xx,xy,yy), T_dev(3), p] -> 7 doubles
   std::int64_t viscous_state_size() const { return nt_ * kViscousState; }
   void get_viscous_state(double* s) const;

@@ -24,12 +24,11 @@ inline void green_strain(const double* g, double* E) {
   E[2] = 0.5 * (g[2] - 1.0);
 }
 
-// Advances the state s (7 doubles) by dt at positions x and writes the viscous forces into f9.
-inline void sls_triangle(const double* x, const std::int32_t* tri, const TriangleRef& r,
-                         const ViscousCoeffs& k, double dt, double* s, double* f9) {
-  double f0[3], f1[3], g[3], E[3];
-  deformation_gradient(x, tri[0], tri[1], tri[2], r, f0, f1);
-  cauchy_green(f0, f1, g);
+// Advances the state s (7 doubles) by dt for a triangle with right Cauchy-Green tensor g and ADDS
+// the viscous dW/dG-equivalent (A0 tau_v / 2) into S.
+inline void sls_stress_step(const double* g, const TriangleRef& r, const ViscousCoeffs& k,
+                            double dt, double* s, double* S) {
+  double E[3];
   green_strain(g, E);
   const double ed[3] = {(E[0] - s[0]) / dt, (E[1] - s[1]) / dt, (E[2] - s[2]) / dt};
   const double tr = ed[0] + ed[2];
@@ -49,7 +48,19 @@ inline void sls_triangle(const double* x, const std::int32_t* tri, const Triangl
   s[2] = E[2];
   // d(tau:E)/dG = tau/2, so S = A0 tau / 2 in forces_from_dWdG.
   const double h = 0.5 * r.area0;
-  const double S[3] = {h * (s[3] + s[6]), h * s[4], h * (s[5] + s[6])};
+  S[0] += h * (s[3] + s[6]);
+  S[1] += h * s[4];
+  S[2] += h * (s[5] + s[6]);
+}
+
+// Advances the state s (7 doubles) by dt at positions x and writes the viscous forces into f9.
+inline void sls_triangle(const double* x, const std::int32_t* tri, const TriangleRef& r,
+                         const ViscousCoeffs& k, double dt, double* s, double* f9) {
+  double f0[3], f1[3], g[3];
+  deformation_gradient(x, tri[0], tri[1], tri[2], r, f0, f1);
+  cauchy_green(f0, f1, g);
+  double S[3] = {0.0, 0.0, 0.0};
+  sls_stress_step(g, r, k, dt, s, S);
   forces_from_dWdG(f0, f1, S, r, f9);
 }
 
