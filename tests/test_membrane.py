@@ -73,6 +73,55 @@ def test_forces_bitwise_reproducible_across_thread_counts():
         assert np.array_equal(f, out[0][0]) and e == out[0][1]
 
 
+def test_fused_step_forces_equal_the_two_call_path():
+    # The coupled loop's one-pass membrane step (Skalak + SLS summed per triangle, bending, the
+    # external load, one gather) against elastic_forces + viscous_forces_step + load: the same
+    # forces to rounding, and the same advanced viscous state, over three steps of a moving cell.
+    m, x = _deformed()
+    p = MembraneParams(kS=1.0, kalpha=50.0, kB=0.1, mu_s=1.0, mu_d=2.0)
+    fused, split = MembraneModel(m, p), MembraneModel(m, p)
+    load = np.random.default_rng(3).normal(size=x.shape)
+    worst = 0.0
+    for step in range(3):
+        xs = x * (1.0 + 0.01 * step)
+        f_fused = np.empty_like(xs)
+        fused.core.step_forces(xs, 0.1, load, f_fused)
+        f_split, _ = split.elastic_forces(xs)
+        split.viscous_forces_step(xs, 0.1, f_split)
+        f_split += load
+        scale = np.abs(f_split).max()
+        worst = max(worst, np.abs(f_fused - f_split).max() / scale)
+        s_f, s_s = fused.viscous_state(), split.viscous_state()
+        assert np.abs(s_f - s_s).max() <= 1e-14 * np.abs(s_s).max()
+    print(f"fused vs two-call membrane forces: max difference {worst:.2e} of the largest force")
+    assert worst < 1e-13
+
+
+def test_dihedral_angle_matches_numpy_arctan2_over_the_whole_circle():
+    # atan2_poly (cpp/membrane/angle.hpp) replaces std::atan2 in the bending kernel: on a cell
+    # folded at random so that the dihedral angles cover (-pi, pi], the angles agree with
+    # numpy's arctan2 of the same two projections to a few 1e-16.
+    m = vm._unit_rbc(6)
+    model = MembraneModel(m, MembraneParams(kS=1.0, kalpha=50.0, kB=0.1))
+    rng = np.random.default_rng(7)
+    worst, lo, hi = 0.0, 0.0, 0.0
+    for scale in (0.02, 0.3, 1.0):
+        x = m.points + scale * rng.normal(size=m.points.shape)
+        th = model.dihedral_angles(x)
+        a, b = x[m.edges[:, 0]], x[m.edges[:, 1]]
+        c, d = x[m.edge_opposite[:, 0]], x[m.edge_opposite[:, 1]]
+        ab = b - a
+        n1 = np.cross(ab, c - a)
+        n2 = np.cross(d - b, ab)
+        y = np.einsum("ij,ij->i", np.cross(n1, n2), ab) / np.linalg.norm(ab, axis=1)
+        ref = np.arctan2(y, np.einsum("ij,ij->i", n1, n2))
+        worst = max(worst, np.abs(th - ref).max())
+        lo, hi = min(lo, th.min()), max(hi, th.max())
+    print(f"dihedral angles in [{lo:.3f}, {hi:.3f}]: max |atan2_poly - arctan2| = {worst:.1e}")
+    assert lo < -3.0 and hi > 3.0
+    assert worst < 2e-15  # 4 ulp of pi
+
+
 def test_viscous_state_roundtrip_and_zero_viscosity():
     m, x = _deformed()
     model = MembraneModel(m, MembraneParams(kS=1.0, kalpha=1.0, kB=0.0, mu_s=1.0, mu_d=0.5))

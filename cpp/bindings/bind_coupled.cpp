@@ -76,6 +76,7 @@ void bind_solver(nb::module_& m, const char* name) {
              return d;
            })
       .def("reset_timings", &S::reset_timings)
+      .def_prop_ro("support_block_nodes", &S::support_block_nodes)
       .def(
           "restore",
           [](S& s, std::int64_t steps, IndexIn inside) {

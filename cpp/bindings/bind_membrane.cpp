@@ -67,6 +67,16 @@ void bind_membrane(nb::module_& m) {
             self.viscous_forces_step(x.data(), dt, f.data());
           },
           nb::arg("x"), nb::arg("dt"), nb::arg("f"))
+      .def(
+          "step_forces",
+          [](mb::Membrane& self, CD x, double dt, CD f_add, D f) {
+            need(x.size() == 3 * static_cast<std::size_t>(self.nv()) && f.size() == x.size() &&
+                     f_add.size() == x.size(),
+                 "step_forces: x, f_add and f must hold nv*3 doubles");
+            self.step_forces(x.data(), dt, f_add.data(), f.data());
+          },
+          nb::arg("x"), nb::arg("dt"), nb::arg("f_add"), nb::arg("f"),
+          "One coupled step's membrane forces (elastic + viscous + f_add) written into f.")
       .def("viscous_state_size", &mb::Membrane::viscous_state_size)
       .def(
           "get_viscous_state",

@@ -216,6 +216,18 @@ class CoupledSolver {
   }
 
   const StepTimings& timings() const { return timings_; }
+
+  // Lattice nodes the last step's spreading and interpolation passed over (the rows' z ranges of
+  // the support block; 0 when the cell spans the box and the direct path ran): what the
+  // benchmark's byte counts of those parts are made of.
+  std::int64_t support_block_nodes() const {
+    const Block& blk = prev_;  // swapped in at the end of the step
+    if (!blk.valid) return 0;
+    std::int64_t n = 0;
+    for (std::size_t r = 0; r < blk.row_lo.size(); ++r)
+      if (blk.row_hi[r] >= blk.row_lo[r]) n += blk.row_hi[r] - blk.row_lo[r] + 1;
+    return n;
+  }
   void reset_timings() { timings_ = StepTimings{}; }
 
   // Half the kernel support: a vertex must stay this far inside the walls.

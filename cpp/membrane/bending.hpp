@@ -12,6 +12,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "membrane/angle.hpp"
+
 namespace rbcflow::membrane {
 
 inline void cross3(const double* u, const double* v, double* w) {
@@ -45,7 +47,7 @@ inline double dihedral_angle(const double* x, std::int32_t a, std::int32_t b, st
   const double n1n1 = dot3(N1, N1), n2n2 = dot3(N2, N2);
   cross3(N1, N2, m);
   // atan2 is scale-free, so the unnormalised normals do.
-  const double theta = std::atan2(dot3(m, ab) / len, dot3(N1, N2));
+  const double theta = atan2_poly(dot3(m, ab) / len, dot3(N1, N2));
   if (grad) {
     const double e[3] = {ab[0] / len, ab[1] / len, ab[2] / len};
     const double ca = dot3(ac, e), da = dot3(ad, e);  // feet of c and d measured from a

@@ -1,7 +1,11 @@
 """Split of one coupled step into fluid, membrane forces, spreading, interpolation and
 classification, for the paper-like cell (mesh frequency 14, R = 14) in the stretching box.
 
-The goal (docs/performance.md): the non-fluid part is at most 15 % of the step.
+Each part is set against its own bound: the bytes it must move over the bandwidth measured in
+the same run by the streaming-update kernel (cpp/lattice/bandwidth.cpp) on arrays as large as
+the lattice (the examples' lattices live in the last-level cache, where the DRAM figure does not
+bound them), and the best of three timed blocks is reported. Goals and results:
+docs/performance.md.
 """
 
 from __future__ import annotations
@@ -27,7 +31,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=("peskin2", "peskin3", "peskin4"),
         help="IBM kernel (default: the configuration default, peskin4)",
     )
+    p.add_argument("--repeats", type=int, default=3, help="timed blocks; the best is reported")
     p.add_argument("--json", action="store_true", help="print one JSON record")
+
+
+BYTES = {"fp64": 8, "fp32": 4}
+
+
+def _cache_bandwidth(nbytes: int) -> float:
+    """Streaming-update bandwidth (GB/s) on two arrays holding nbytes together: the level of
+    the memory hierarchy a working set of that size lives in. Many sweeps (the best counts),
+    since a cache-sized sweep takes microseconds."""
+    per_array = max(1 << 16, nbytes // 2)
+    repeats = int(min(200, max(5, (2 << 30) // per_array)))
+    return float(_core.lattice.stream_update_bandwidth_GBps(per_array, repeats))
 
 
 def measure(
@@ -37,6 +54,7 @@ def measure(
     steps: int,
     precision: str,
     kernel: str | None,
+    repeats: int = 3,
 ) -> dict:
     strength = {"stretch": "35 pN", "shear": "50 1/s", "fourroll": "50 1/s"}[setup]
     cfg = load_config(
@@ -55,32 +73,70 @@ def measure(
         ],
     )
     kernel = cfg.numerics.ibm_kernel
+    width = {"peskin2": 2, "peskin3": 3, "peskin4": 4}[kernel]
     sim = Simulation(cfg)
-    sim.set_load(True)
-    sim.advance(max(10, steps // 10))  # warm-up: caches, first classification
-    sim.solver.reset_timings()
-    t0 = time.perf_counter()
-    sim.advance(steps)
-    wall = time.perf_counter() - t0
-    t = sim.solver.timings()
-    n = t["steps"]
-    parts = {k: t[k] / n for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s")}
-    parts["classify_s"] = t["classify_s"] / n
-    step_s = wall / n
     nodes = 1
     for s in sim.box.shape:
         nodes *= s
+    bpv = BYTES[precision]
+    # The lattice's working set: 19 populations, the force (3) and the phase byte per node.
+    footprint = nodes * (22 * bpv + 1)
+    bw_before = _cache_bandwidth(footprint)
+    sim.set_load(True)
+    sim.advance(max(10, steps // 10))  # warm-up: caches, first classification
+    blocks = []
+    for _ in range(max(1, repeats)):
+        sim.solver.reset_timings()
+        t0 = time.perf_counter()
+        sim.advance(steps)
+        wall = time.perf_counter() - t0
+        t = sim.solver.timings()
+        n = t["steps"]
+        parts = {
+            k: t[k] / n for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
+        }
+        blocks.append({"step_s": wall / n, **parts})
+    bw_after = _cache_bandwidth(footprint)
+    bw = max(bw_before, bw_after)
+    dram = float(_core.lattice.stream_update_bandwidth_GBps(512 << 20, 5))
+    best = min(blocks, key=lambda b: b["step_s"])
+    nv = int(sim.solver.positions.shape[0])
+    nt = int(sim.triangles.shape[0])
+    block_nodes = int(sim.solver.support_block_nodes)
+    stencil = nv * width**3
+    # Bytes each part must move at least (docs/performance.md, "The coupled step"):
+    # fluid: 19 populations read and written, the force and the phase read, per node;
+    # spreading: each stencil term read-modify-writes 3 doubles of the block, each block node is
+    #   zeroed, read and added into the force field (read + write), whose background is put back;
+    # interpolation: each block node reads 19 populations and its force and writes 3 doubles,
+    #   each stencil term reads 3 doubles.
+    need = {
+        "fluid_s": nodes * (41 * bpv + 1),
+        "spread_s": stencil * 48 + block_nodes * (48 + 9 * bpv),
+        "interpolate_s": block_nodes * (22 * bpv + 24) + stencil * 24,
+    }
+    bound = {k: v / (bw * 1e9) for k, v in need.items()}
     return {
         "setup": setup,
-        "step_s": step_s,
-        **parts,
-        "non_fluid_fraction": 1.0 - parts["fluid_s"] / step_s,
+        **best,
+        "non_fluid_fraction": 1.0 - best["fluid_s"] / best["step_s"],
+        "blocks": blocks,
         "threads": _core.max_threads(),
         "box": list(sim.box.shape),
         "nodes": nodes,
-        "vertices": int(sim.solver.positions.shape[0]),
-        "triangles": int(sim.triangles.shape[0]),
-        "fluid_mlups": nodes / parts["fluid_s"] / 1e6,
+        "vertices": nv,
+        "triangles": nt,
+        "support_block_nodes": block_nodes,
+        "fluid_mlups": nodes / best["fluid_s"] / 1e6,
+        "cache_bandwidth_GBps": bw,
+        "cache_bandwidth_GBps_before_after": [bw_before, bw_after],
+        "cache_bandwidth_array_bytes": footprint,
+        "dram_bandwidth_GBps": dram,
+        "bytes": need,
+        "bound_s": bound,
+        "fraction_of_bound": {k: bound[k] / best[k] for k in bound},
+        "fluid_fraction_of_dram_bound": need["fluid_s"] / (dram * 1e9) / best["fluid_s"],
+        "membrane_ns_per_triangle": 1e9 * best["membrane_s"] / nt,
         "precision": precision,
         "kernel": kernel,
     }
@@ -88,7 +144,13 @@ def measure(
 
 def main(args: argparse.Namespace) -> int:
     rec = measure(
-        args.setup, args.radius_lattice, args.frequency, args.steps, args.precision, args.kernel
+        args.setup,
+        args.radius_lattice,
+        args.frequency,
+        args.steps,
+        args.precision,
+        args.kernel,
+        args.repeats,
     )
     if args.json:
         print(json.dumps(rec, indent=2))
@@ -97,8 +159,16 @@ def main(args: argparse.Namespace) -> int:
         f"coupled step, {rec['setup']} box {rec['box']} ({rec['nodes']} nodes), "
         f"{rec['vertices']} vertices, {rec['threads']} threads, {rec['precision']}"
     )
+    frac = rec["fraction_of_bound"]
     for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s"):
-        print(f"  {k[:-2]:<12} {1e3 * rec[k]:8.3f} ms  {100 * rec[k] / rec['step_s']:5.1f} %")
+        extra = f"  {frac[k]:.2f} of its bound" if k in frac else ""
+        print(f"  {k[:-2]:<12} {1e3 * rec[k]:8.3f} ms  {100 * rec[k] / rec['step_s']:5.1f} %{extra}")
     print(f"  {'step':<12} {1e3 * rec['step_s']:8.3f} ms  (fluid {rec['fluid_mlups']:.1f} MLUPS)")
-    print(f"  non-fluid fraction {100 * rec['non_fluid_fraction']:.1f} % (goal <= 15 %)")
+    print(
+        f"  bandwidth {rec['cache_bandwidth_GBps']:.1f} GB/s on arrays of the lattice's size "
+        f"({rec['cache_bandwidth_array_bytes'] / 2**20:.1f} MiB), DRAM "
+        f"{rec['dram_bandwidth_GBps']:.1f} GB/s; membrane "
+        f"{rec['membrane_ns_per_triangle']:.0f} ns per triangle"
+    )
+    print(f"  non-fluid fraction {100 * rec['non_fluid_fraction']:.1f} % (best of {len(rec['blocks'])})")
     return 0
