@@ -428,7 +428,22 @@ class CoupledSolver {
     parallel_region([&] {
       // Row by row along z over the row's range (the lattice's z lines are contiguous, so each
       // run is one vectorised line_velocity call).
-      team_for(blk.b[0] * blk.b[1], [&](index_t row) {
+      const std::int64_t rows = blk.b[0] * blk.b[1];
+      team_for(rows, [&](index_t row) {
+        // The rows are independent, so the next rows' reads are fetched while this one computes.
+        constexpr int kAhead = 2;
+        if (row + kAhead < rows) {
+          const std::int64_t r = row + kAhead;
+          if (blk.row_lo[r] <= blk.row_hi[r]) {
+            const std::int64_t k = grid_.periodic_z ? ibm::wrap(blk.lo[2] + blk.row_lo[r], grid_.nz)
+                                                    : blk.lo[2] + blk.row_lo[r];
+            const std::int64_t len =
+                std::min<std::int64_t>(blk.row_hi[r] - blk.row_lo[r] + 1, grid_.nz - k);
+            lat_.prefetch_line_velocity(static_cast<int>(ibm::wrap(blk.lo[0] + r / blk.b[1], grid_.nx)),
+                                        static_cast<int>(ibm::wrap(blk.lo[1] + r % blk.b[1], grid_.ny)),
+                                        static_cast<int>(k), static_cast<int>(len));
+          }
+        }
         const int i = static_cast<int>(ibm::wrap(blk.lo[0] + row / blk.b[1], grid_.nx));
         const int j = static_cast<int>(ibm::wrap(blk.lo[1] + row % blk.b[1], grid_.ny));
         visit_row(blk, row, [&](std::int64_t m, std::int64_t idx, std::int64_t len) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <type_traits>
 
 #include "lattice/launch_lines.hpp"
 
@@ -196,10 +197,15 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
                   : f_.data() + q * stride_ + line_index(i, j);
   }
   const T* F = force_.data() + 3 * line_index(i, j);
-  constexpr int kChunk = 64;
-  for (int c0 = a; c0 < b; c0 += kChunk) {
-    const int m = std::min(kChunk, b - c0);
-    double drho[kChunk], jx[kChunk], jy[kChunk], jz[kChunk];
+  // Nodes c0 .. c0 + m - 1. The runs the interpolation asks for are 4-20 nodes long, so a
+  // run of at least kV nodes goes in chunks of exactly kV (the last one overlapping the one
+  // before: those nodes are computed twice, with the same bits), which the compiler turns into
+  // straight vector code without remainder loops; shorter runs take the general loop.
+  auto chunk = [&](int c0, auto m_tag) {
+    constexpr int kMax = decltype(m_tag)::value;
+    const int m = kMax > 0 ? kMax : std::min(64, b - c0);
+    constexpr int kBuf = kMax > 0 ? kMax : 64;
+    double drho[kBuf], jx[kBuf], jy[kBuf], jz[kBuf];
     for (int k = 0; k < m; ++k) drho[k] = jx[k] = jy[k] = jz[k] = 0.0;
     for (int q = 0; q < Q; ++q) {
       const T* h = src[q] + c0;
@@ -222,7 +228,38 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
       out[1] = (jy[k] + 0.5 * double(f[1])) / rho;
       out[2] = (jz[k] + 0.5 * double(f[2])) / rho;
     }
+  };
+  constexpr int kV = 8;
+  using Fixed = std::integral_constant<int, kV>;
+  using General = std::integral_constant<int, 0>;
+  if (b - a >= kV) {
+    int c0 = a;
+    for (; c0 + kV <= b; c0 += kV) chunk(c0, Fixed{});
+    if (c0 < b) chunk(b - kV, Fixed{});
+  } else {
+    for (int c0 = a; c0 < b; c0 += 64) chunk(c0, General{});
   }
+}
+
+template <class T>
+void Lattice<T>::prefetch_line_velocity(int i, int j, int k0, int len) const {
+#if defined(__GNUC__)
+  const int a = std::max(k0, 1), b = std::min(k0 + len, nz_ - 1);
+  if (a >= b) return;
+  const std::size_t bytes = std::size_t(b - a) * sizeof(T);
+  for (int q = 0; q < Q; ++q) {
+    const T* src = odd_ ? f_.data() + opp(q) * stride_ +
+                              line_index(wrap_x(i - cx[q]), wrap_y(j - cy[q])) - cz[q] + a
+                        : f_.data() + q * stride_ + line_index(i, j) + a;
+    const char* p = reinterpret_cast<const char*>(src);
+    for (std::size_t o = 0; o < bytes + 63; o += 64) __builtin_prefetch(p + std::min(o, bytes - 1));
+  }
+  const char* pf = reinterpret_cast<const char*>(force_.data() + 3 * (line_index(i, j) + a));
+  const std::size_t fbytes = 3 * bytes;
+  for (std::size_t o = 0; o < fbytes + 63; o += 64) __builtin_prefetch(pf + std::min(o, fbytes - 1));
+#else
+  (void)i, (void)j, (void)k0, (void)len;
+#endif
 }
 
 template <class T>

@@ -63,6 +63,10 @@ class Lattice {
   // along a row the populations of each direction are contiguous, so this loop vectorises. Each
   // node sums its directions in the order of node_macroscopic.
   void line_velocity(int i, int j, int k0, int len, double* u) const;
+  // Prefetches what line_velocity(i, j, k0, len) will read: 19 short runs in 19 different lines
+  // (and the force), which the hardware prefetchers cannot predict; on a lattice in the
+  // last-level cache each row's reads otherwise wait out the cache latency one row at a time.
+  void prefetch_line_velocity(int i, int j, int k0, int len) const;
   void macroscopic(double* rho, double* u) const;
 
   std::int64_t time_step() const { return time_step_; }
