@@ -390,7 +390,8 @@ def fig_mu(st: Study, fits: list[dict[str, Any]]) -> FigureResult:
             ax.set_xlabel(r"$\mu_m$ [N s/m]")
             ax.set_ylabel(rf"${q[0]}_{q[2]}$ [s]")
             ax.set_title(LABEL[s])
-            ax.legend(fontsize=6)
+            if ax.get_legend_handles_labels()[0]:  # a load without Fig. 5 points draws none
+                ax.legend(fontsize=6)
     r.files = _save(fig, st.figdir, r.name)
     rows = [
         (
