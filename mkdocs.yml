@@ -77,6 +77,7 @@ nav:
       - Immersed boundary: ibm.md
       - Fits of t_L and t_R: fitting.md
       - Validation: validation.md
+      - "The quick study's results": results/results.md
   - Performance: performance.md
   - Reference:
       - Python API: reference/api.md
