@@ -205,6 +205,8 @@ def _reference_steps(f, force, tau, magic, collision, walls, steps):
         ((4, 3, 19), None),  # interior vectors plus a leftover run (17 = 16 + 1)
         ((3, 2, 2), {"upper": (0.01, 0.01, 0.0)}),
         ((3, 3, 1), None),
+        # 828 nodes: the local step's chunks of 256 (fp64) cut through z lines
+        ((4, 9, 23), {"lower": (0.0, 0.02, 0.0), "upper": (0.01, 0.0, 0.0)}),
     ],
 )
 def test_step_matches_numpy_reference(collision, shape, walls):

@@ -324,13 +324,12 @@ void lookup_rates(const std::uint8_t* __restrict ph, const T* tp, const T* tm,
 }  // namespace
 
 template <class T>
-void Lattice<T>::prepare_line(std::int64_t base, NodeArrays& a) const {
+void Lattice<T>::prepare_line(std::int64_t base, int nz, NodeArrays& a) const {
   // Distinct arrays (scratch and force): restrict lets the AoS split vectorise (permutes).
   const T* __restrict F = force_.data() + 3 * base;
   T* __restrict fx = a.fx.data();
   T* __restrict fy = a.fy.data();
   T* __restrict fz = a.fz.data();
-  const int nz = nz_;
 #pragma omp simd
   for (int k = 0; k < nz; ++k) {
     fx[k] = F[3 * k];
@@ -340,9 +339,9 @@ void Lattice<T>::prepare_line(std::int64_t base, NodeArrays& a) const {
   lookup_rates(phase_.data() + base, omega_plus_, omega_minus_, a.om_plus.data(),
                a.om_minus.data(), nz);
   // These two loops stalled on memory (a fifth of the step at N = 128): the hardware
-  // prefetchers, busy with the 19 population streams, lose these two. Fetch the next line's.
+  // prefetchers, busy with the 19 population streams, lose these two. Fetch the next run's.
 #if defined(__GNUC__)
-  if (base + nz < n_) {
+  if (base + 2 * std::int64_t(nz) <= n_) {
     const char* nf = reinterpret_cast<const char*>(F + 3 * nz);
     for (std::size_t b = 0; b < 3 * sizeof(T) * std::size_t(nz); b += 64)
       __builtin_prefetch(nf + b);
@@ -383,16 +382,20 @@ void Lattice<T>::collide_line(T* const* slot, int k_begin, int k_end, NodeArrays
 template <class T>
 template <Collision C>
 void Lattice<T>::step_even(std::vector<Scratch>& scratch) {
+  // Local step: population q of node x is read from slot q and written to slot opp(q). No node
+  // touches another's slots, so the whole lattice is one run, cut into chunks of kChunk nodes
+  // regardless of the z lines (on short lines, per-line runs spent much of their time in the
+  // vector loop's remainder: nz = 25 is 3 vectors of 8 and one node).
   T* f = f_.data();
-  const std::int64_t n = stride_;
-  const int nz = nz_;
-  launch_with_scratch(std::int64_t(nx_) * ny_, scratch, [&, f, n, nz](index_t l, Scratch& s) {
-    const std::int64_t base = l * nz;
-    prepare_line(base, s.line);
-    // Local step: population q of node x is read from slot q and written to slot opp(q).
+  const std::int64_t n = stride_, nn = n_;
+  const std::int64_t nchunks = (nn + kChunk - 1) / kChunk;
+  launch_with_scratch(nchunks, scratch, [&, f, n, nn](index_t c, Scratch& s) {
+    const std::int64_t base = c * kChunk;
+    const int len = static_cast<int>(std::min<std::int64_t>(kChunk, nn - base));
+    prepare_line(base, len, s.chunk);
     T* slot[Q];
     for (int q = 0; q < Q; ++q) slot[q] = f + q * n + base;
-    collide_line<C, Swap::Local>(slot, 0, nz, s.line, s);
+    collide_line<C, Swap::Local>(slot, 0, len, s.chunk, s);
   }, parallel_step());
 }
 
@@ -415,7 +418,7 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
     const int i = static_cast<int>(l / ny);
     const int j = static_cast<int>(l % ny);
     const std::int64_t base = l * nz;
-    prepare_line(base, s.line);
+    prepare_line(base, nz, s.line);
     // Population q arriving at x left x - c_q, where it sits in slot opp(q); after collision it
     // goes to slot q of x + c_q. dst[q]: slot q of the neighbour line (i + cx_q, j + cy_q).
     T* dst[Q];
@@ -497,6 +500,7 @@ StepStatus Lattice<T>::run(std::int64_t nsteps) {
     for (auto& s : scratch_) {
       s.line.resize(static_cast<std::size_t>(nz_));
       s.rest.resize(kRest);
+      s.chunk.resize(kChunk);
       s.rest_h.assign(std::size_t(Q) * kRest, T(0));
     }
   }

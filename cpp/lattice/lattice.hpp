@@ -5,7 +5,7 @@
 // stride padded against 4K aliasing), shifted
 // populations h = f - w_q, streamed in place with the AA pattern (Bailey et al. 2009):
 //   even parity: every node reads its own 19 slots, collides, writes population q into slot opp(q)
-//                of the same node;
+//                of the same node (so the step runs over the lattice in chunks, ignoring lines);
 //   odd parity:  every node reads population q from slot opp(q) of node x - c_q, collides, writes it
 //                into slot q of node x + c_q.
 // After an odd-parity step the layout is canonical again (slot q at x holds f_q(x)). Each node reads
@@ -91,7 +91,11 @@ class Lattice {
   // interior nodes and the two end nodes) is copied into a buffer and collided as one more run.
   static constexpr int kVec = int(64 / sizeof(T));  // one 512-bit vector
   static constexpr int kRest = 2 * kVec;  // buffer capacity, >= kVec + 1
+  // Nodes per run of the local (even) step, which ignores the z lines: a multiple of kVec,
+  // small enough that the run's six per-node input arrays stay in L1 until the collision.
+  static constexpr int kChunk = 32 * kVec;
   struct Scratch {
+    NodeArrays chunk;     // kChunk
     NodeArrays line;      // nz
     NodeArrays rest;      // kRest
     std::vector<T> rest_h;  // Q * kRest: population q of buffered node m at q * kRest + m
@@ -107,7 +111,8 @@ class Lattice {
   int wrap_x(int i) const { return i < 0 ? i + nx_ : (i >= nx_ ? i - nx_ : i); }
   int wrap_y(int j) const { return j < 0 ? j + ny_ : (j >= ny_ ? j - ny_ : j); }
   T incoming(std::int64_t idx, int q) const;  // pre-collision shifted h_q at idx
-  void prepare_line(std::int64_t base, NodeArrays& a) const;
+  // Force components and relaxation rates of the nodes base .. base + len - 1 into a.
+  void prepare_line(std::int64_t base, int len, NodeArrays& a) const;
   template <Collision C, Swap S>
   void collide_line(T* const* slot, int k_begin, int k_end, NodeArrays& a, Scratch& s) const;
   template <Collision C>
