@@ -18,7 +18,9 @@ from rbcflow.simulation import Simulation
 SMALL = ["numerics.radius_lattice=5", "numerics.mesh_frequency=5", "cell.mu_m=1.59e-7 N s/m"]
 
 
-def _sim(setup: str, kernel: str, strength: str) -> Simulation:
+def _sim(setup: str, kernel: str, strength: str, precision: str = "fp64") -> Simulation:
+    # fp64 by default: the checks below compare the C++ passes with the Python reference at
+    # double round-off (the run default, fp32, rounds the stored force field to 6e-8).
     cfg = load_config(
         None,
         [
@@ -27,6 +29,7 @@ def _sim(setup: str, kernel: str, strength: str) -> Simulation:
             f"load.strength={strength}",
             f"numerics.ibm_kernel={kernel}",
             "numerics.time_acceleration=10",
+            f"numerics.precision={precision}",
         ],
     )
     sim = Simulation(cfg)
@@ -74,14 +77,17 @@ def test_block_spreading_and_interpolation_match_direct_ibm(setup, kernel, stren
     assert np.allclose((got - body).sum(axis=(0, 1, 2)), F.sum(axis=0), rtol=0, atol=1e-14)
 
 
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
 @pytest.mark.parametrize("setup,kernel,strength", CASES[:1] + CASES[2:3])
-def test_coupled_steps_are_bit_identical_for_any_thread_count(setup, kernel, strength) -> None:
+def test_coupled_steps_are_bit_identical_for_any_thread_count(
+    setup, kernel, strength, precision
+) -> None:
     before = _core.max_threads()
     out = []
     try:
         for threads in (1, 2, 3):
             _core.set_threads(threads)
-            sim = _sim(setup, kernel, strength)
+            sim = _sim(setup, kernel, strength, precision)
             sim.advance(60)
             out.append((np.array(sim.solver.positions), np.array(sim.fluid.force)))
     finally:
@@ -93,7 +99,14 @@ def test_coupled_steps_are_bit_identical_for_any_thread_count(setup, kernel, str
 
 @pytest.mark.parametrize("setup", ["shear", "fourroll"])
 def test_switching_a_flow_sets_and_removes_its_far_field(setup) -> None:
-    ov = [*SMALL, f"setup={setup}", "load.strength=50 1/s", "numerics.time_acceleration=10"]
+    # fp64: the far field is set and removed to double round-off (asserted to 1e-15)
+    ov = [
+        *SMALL,
+        f"setup={setup}",
+        "load.strength=50 1/s",
+        "numerics.time_acceleration=10",
+        "numerics.precision=fp64",
+    ]
     sim = Simulation(load_config(None, ov))
     far = sim.units.velocity(1.0) * sim.load.far_field_velocity(sim.box)
     sim.set_load(True)  # restoring a state (resume): the fluid is left alone

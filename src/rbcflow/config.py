@@ -138,9 +138,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "precision": Key(
             "choice",
-            default="fp64",
+            default="fp32",
             choices=("fp64", "fp32"),
-            doc="storage of the lattice populations and force (the membrane is always fp64)",
+            doc=(
+                "storage of the lattice populations (shifted by w_q) and force; the membrane, "
+                "the IBM coupling and all observables are always fp64. fp32 is the default: "
+                "on the three examples it changes D_av, t_L and t_R by at most 5.5e-5 relative "
+                "(below their fit uncertainties) and saves 8-28 % of the wall time "
+                "(docs/performance.md)"
+            ),
         ),
         "ibm_kernel": Key(
             "choice",

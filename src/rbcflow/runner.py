@@ -146,8 +146,8 @@ def announce_estimate(cfg: RunConfig) -> RunEstimate:
             f"{cfg.numerics.precision}; resident {need - est.memory_mib['transient']:.0f} MiB "
             f"plus {est.memory_mib['transient']:.0f} MiB for "
             f"{est.memory_mib['transient_cause']}), more than this machine's {have:.0f} MiB "
-            f"({est.machine_memory_source}); lower numerics.radius_lattice or box.size, or use "
-            "numerics.precision = fp32",
+            f"({est.machine_memory_source}); lower numerics.radius_lattice or box.size"
+            + ("" if cfg.numerics.precision == "fp32" else ", or use numerics.precision = fp32"),
         )
     avail = available_memory()
     if avail is not None and need * MIB > avail:

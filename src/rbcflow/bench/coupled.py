@@ -93,7 +93,8 @@ def measure(
         t = sim.solver.timings()
         n = t["steps"]
         parts = {
-            k: t[k] / n for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
+            k: t[k] / n
+            for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
         }
         blocks.append({"step_s": wall / n, **parts})
     bw_after = _cache_bandwidth(footprint)
@@ -162,7 +163,9 @@ def main(args: argparse.Namespace) -> int:
     frac = rec["fraction_of_bound"]
     for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s"):
         extra = f"  {frac[k]:.2f} of its bound" if k in frac else ""
-        print(f"  {k[:-2]:<12} {1e3 * rec[k]:8.3f} ms  {100 * rec[k] / rec['step_s']:5.1f} %{extra}")
+        print(
+            f"  {k[:-2]:<12} {1e3 * rec[k]:8.3f} ms  {100 * rec[k] / rec['step_s']:5.1f} %{extra}"
+        )
     print(f"  {'step':<12} {1e3 * rec['step_s']:8.3f} ms  (fluid {rec['fluid_mlups']:.1f} MLUPS)")
     print(
         f"  bandwidth {rec['cache_bandwidth_GBps']:.1f} GB/s on arrays of the lattice's size "
@@ -170,5 +173,6 @@ def main(args: argparse.Namespace) -> int:
         f"{rec['dram_bandwidth_GBps']:.1f} GB/s; membrane "
         f"{rec['membrane_ns_per_triangle']:.0f} ns per triangle"
     )
-    print(f"  non-fluid fraction {100 * rec['non_fluid_fraction']:.1f} % (best of {len(rec['blocks'])})")
+    share = 100 * rec["non_fluid_fraction"]
+    print(f"  non-fluid fraction {share:.1f} % (best of {len(rec['blocks'])})")
     return 0
