@@ -355,20 +355,22 @@ template <class T>
 template <Collision C, Swap S>
 void Lattice<T>::collide_line(T* const* slot, int k_begin, int k_end, NodeArrays& a,
                               Scratch& s) const {
-  const T* fx = a.fx.data();
-  const T* fy = a.fy.data();
-  const T* fz = a.fz.data();
-  const T* op = a.om_plus.data();
-  const T* om = a.om_minus.data();
-  T* usq = a.usq.data();
-  collide_range<C, S, T>(slot, k_begin, k_end, fx, fy, fz, op, om, usq);
-  // Stability reduction: |u|/c_s > 0.3 <=> |u|^2 > 0.03. A max and two integer counts:
-  // order-independent, so the SIMD reduction gives the same result for any vector width.
+  collide_range<C, S, T>(slot, k_begin, k_end, a.fx.data(), a.fy.data(), a.fz.data(),
+                         a.om_plus.data(), a.om_minus.data(), a.usq.data());
+  reduce_stability(a, k_begin, k_end, s);
+}
+
+template <class T>
+void Lattice<T>::reduce_stability(const NodeArrays& a, int k_begin, int k_end,
+                                  Scratch& s) const {
+  // |u|/c_s > 0.3 <=> |u|^2 > 0.03. A max and two integer counts: order-independent, so the
+  // SIMD reduction gives the same result for any vector width.
+  const T* usq = a.usq.data();
   const T limit = T(kMachLimit * kMachLimit / 3.0);
   T mx = 0;
   int nnan = 0, nfast = 0;
 #pragma omp simd reduction(max : mx) reduction(+ : nnan, nfast)
-  for (std::ptrdiff_t k = k_begin; k < k_end; ++k) {
+  for (int k = k_begin; k < k_end; ++k) {
     const T v = usq[k];
     mx = v > mx ? v : mx;  // NaN compares false: ignored here, counted below
     nnan += (v != v) ? 1 : 0;
@@ -405,16 +407,49 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
   T* f = f_.data();
   const std::int64_t n = stride_;
   const int nz = nz_;
-  const bool walls = walls_;
   // Moving-wall terms 2 w_q rho_w (c_q . u_w) / c_s^2 with the reference density rho_w = 1.
   T corr_lo[Q], corr_hi[Q];
   for (int q = 0; q < Q; ++q) {
     corr_lo[q] = T(6.0 * w[q] * (cx[q] * u_lo_[0] + cy[q] * u_lo_[1] + cz[q] * u_lo_[2]));
     corr_hi[q] = T(6.0 * w[q] * (cx[q] * u_hi_[0] + cy[q] * u_hi_[1] + cz[q] * u_hi_[2]));
   }
+  // The split of every line, and where each end node's slots are, depend on nz and the walls
+  // only: once per step, not once per line.
+  // Interior nodes 1 .. nvec, whole vectors only: the z neighbours are within the line.
+  const int nvec = nz >= 3 ? (nz - 2) / kVec * kVec : 0;
+  const int k0 = 1 + nvec;
+  const int nleft = nz >= 3 ? nz - 1 - k0 : 0;
+  const int ends[2] = {0, nz - 1};
+  const int nends = nz == 1 ? 1 : 2;
+  const int nbuf = nleft + nends;
+  // The buffered run in whole vectors: the lanes past nbuf hold stale (finite) values of an
+  // earlier line, are collided, never written back, and left out of the stability check.
+  const int npad = (nbuf + kVec - 1) / kVec * kVec;
+  // End node e, slot s: in the neighbour line, at dst[s] + end_off (periodic wrap in z
+  // included), or with a wall the node's own slot opp(s), at f + base + end_off.
+  std::int64_t end_off[2][Q];
+  bool end_own[2][Q];
+  T end_corr[2][Q];
+  for (int e = 0; e < nends; ++e) {
+    const int k = ends[e];
+    for (int q = 0; q < Q; ++q) {
+      const int kk = k + cz[q];
+      end_corr[e][q] = T(0);
+      end_own[e][q] = false;
+      if (kk >= 0 && kk < nz) {
+        end_off[e][q] = kk;
+      } else if (!walls_) {
+        end_off[e][q] = kk < 0 ? kk + nz : kk - nz;
+      } else {
+        end_own[e][q] = true;
+        end_off[e][q] = opp(q) * n + k;
+        end_corr[e][q] = kk < 0 ? corr_lo[opp(q)] : corr_hi[opp(q)];
+      }
+    }
+  }
   const int ny = ny_;
-  launch_with_scratch(std::int64_t(nx_) * ny_, scratch, [&, f, n, nz, ny, walls](index_t l,
-                                                                                  Scratch& s) {
+  launch_with_scratch(std::int64_t(nx_) * ny_, scratch, [&, f, n, nz, ny](index_t l,
+                                                                          Scratch& s) {
     const int i = static_cast<int>(l / ny);
     const int j = static_cast<int>(l % ny);
     const std::int64_t base = l * nz;
@@ -424,8 +459,6 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
     T* dst[Q];
     for (int q = 0; q < Q; ++q)
       dst[q] = f + q * n + line_index(wrap_x(i + cx[q]), wrap_y(j + cy[q]));
-    // Interior nodes 1 .. nvec, whole vectors only: the z neighbours are within the line.
-    const int nvec = nz >= 3 ? (nz - 2) / kVec * kVec : 0;
     // Population q is written to slot q of x + c_q; population opp(q) arrives from the same
     // place (x - c_opp(q) = x + c_q, slot opp(opp(q)) = q): one pointer per slot.
     T* slot[Q];
@@ -441,27 +474,10 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
     // slot opp(s) (where the local step left population opp(s) reversed), the incoming value
     // with the moving-wall term added and the outgoing one with it removed,
     // -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)].
-    const int k0 = 1 + nvec;
-    const int nleft = nz >= 3 ? nz - 1 - k0 : 0;
-    const int ends[2] = {0, nz - 1};
-    const int nends = nz == 1 ? 1 : 2;
     T* end_addr[2][Q];
-    T end_corr[2][Q];
-    for (int e = 0; e < nends; ++e) {
-      const int k = ends[e];
-      for (int q = 0; q < Q; ++q) {
-        const int kk = k + cz[q];
-        end_corr[e][q] = T(0);
-        if (kk >= 0 && kk < nz) {
-          end_addr[e][q] = dst[q] + kk;
-        } else if (!walls) {
-          end_addr[e][q] = dst[q] + (kk < 0 ? kk + nz : kk - nz);  // periodic wrap in z
-        } else {
-          end_addr[e][q] = f + opp(q) * n + base + k;
-          end_corr[e][q] = kk < 0 ? corr_lo[opp(q)] : corr_hi[opp(q)];
-        }
-      }
-    }
+    for (int e = 0; e < nends; ++e)
+      for (int q = 0; q < Q; ++q)
+        end_addr[e][q] = (end_own[e][q] ? f + base : dst[q]) + end_off[e][q];
     T* hb = s.rest_h.data();
     for (int q = 0; q < Q; ++q) {
       T* row = hb + opp(q) * kRest;  // slot q gives population opp(q)
@@ -470,7 +486,7 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
       for (int e = 0; e < nends; ++e) row[nleft + e] = *end_addr[e][q] + end_corr[e][q];
     }
     NodeArrays& a = s.rest;
-    for (int m = 0; m < nleft + nends; ++m) {
+    for (int m = 0; m < nbuf; ++m) {
       const int k = m < nleft ? k0 + m : ends[m - nleft];
       a.fx[m] = s.line.fx[k];
       a.fy[m] = s.line.fy[k];
@@ -482,7 +498,9 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
     // to row opp(q), the row that holds what slot q gave; it goes back to slot q.
     T* hslot[Q];
     for (int q = 0; q < Q; ++q) hslot[q] = hb + q * kRest;
-    collide_line<C, Swap::Local>(hslot, 0, nleft + nends, a, s);
+    collide_range<C, Swap::Local, T>(hslot, 0, npad, a.fx.data(), a.fy.data(), a.fz.data(),
+                                     a.om_plus.data(), a.om_minus.data(), a.usq.data());
+    reduce_stability(a, 0, nbuf, s);
     for (int q = 0; q < Q; ++q) {
       const T* row = hb + opp(q) * kRest;
       T* to = slot[q] + k0;

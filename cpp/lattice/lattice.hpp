@@ -115,10 +115,13 @@ class Lattice {
   void prepare_line(std::int64_t base, int len, NodeArrays& a) const;
   template <Collision C, Swap S>
   void collide_line(T* const* slot, int k_begin, int k_end, NodeArrays& a, Scratch& s) const;
+  // The stability reduction over a.usq[k_begin, k_end) into s.
+  void reduce_stability(const NodeArrays& a, int k_begin, int k_end, Scratch& s) const;
   template <Collision C>
   void step_even(std::vector<Scratch>& scratch);
   template <Collision C>
   void step_odd(std::vector<Scratch>& scratch);
+
 
   int nx_, ny_, nz_;
   std::int64_t n_;
