@@ -200,3 +200,48 @@ def test_inertia_time_scale_is_the_cell_response_time(setup, strength, mu_m, for
     rep = Simulation(cfg).inertia
     assert rep.t_min_s == pytest.approx(expected, rel=1e-12)
     assert rep.reynolds_particle == pytest.approx(1e3 * 3.91e-6**2 / (1.2e-3 * expected), rel=1e-9)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_cell_as_large_as_the_box_takes_the_direct_ibm(threads) -> None:
+    """A box narrower than the cell's kernel supports (x and y here) has no support block: the
+    step spreads and interpolates vertex by vertex, with the periodic wrap, and must still agree
+    with the direct functions and move the vertices by the interpolated velocity."""
+    from rbcflow.fluid import Fluid
+
+    sim = _sim("stretch", "peskin4", "35 pN")
+    x0 = np.array(sim.solver.positions)
+    span = x0.max(axis=0) - x0.min(axis=0)  # about 10 x 10 x 3.4 nodes at R = 5
+    shape = (int(span[0]) + 2, int(span[1]) + 2, int(span[2]) + 8)  # supports wrap in x, y
+    x0 = x0 - x0.min(axis=0) + np.array([0.6, 0.6, 3.0])
+    before = _core.max_threads()
+    try:
+        _core.set_threads(threads)
+        fluid = Fluid(shape, tau=1.0, precision="fp64")
+        fluid.set_tau(1, 5.0)
+        solver = _core.coupled.CoupledSolver64(
+            fluid.core, sim.membrane.core, sim.triangles, np.ascontiguousarray(x0), 4, False, 1
+        )
+        np.asarray(solver.external_forces)[:] = 1e-4 * (x0 - x0.mean(axis=0))
+        for _ in range(3):
+            solver.run(1)
+        X = np.array(solver.positions)
+        U = np.array(solver.vertex_velocities)
+        F = np.array(solver.vertex_forces)
+        assert solver.support_block_nodes == 0  # no block: the direct path ran
+    finally:
+        _core.set_threads(before)
+    x_old = X - U
+    _, u = fluid.macroscopic()
+    U_ref = interpolate_velocity(x_old, u, kernel="peskin4", periodic_z=True)
+    err_u = float(np.max(np.abs(U - U_ref)) / np.max(np.abs(U_ref)))
+    ref = np.zeros((*shape, 3))
+    spread_forces(x_old, F, ref, kernel="peskin4", periodic_z=True)
+    err_f = float(np.max(np.abs(np.asarray(fluid.force) - ref)) / np.max(np.abs(ref)))
+    print(
+        f"direct path, {threads} threads: interpolation {err_u:.2e} of {np.max(np.abs(U_ref)):.2e},"
+        f" spreading {err_f:.2e} of {np.max(np.abs(ref)):.2e}"
+    )
+    assert np.max(np.abs(U_ref)) > 0 and np.max(np.abs(ref)) > 0
+    assert err_u < 1e-12
+    assert err_f < 1e-12

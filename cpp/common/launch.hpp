@@ -1,6 +1,8 @@
 // Launchers: run a kernel body (a plain function of one index) over a range.
 // Kernel bodies never contain OpenMP or Python; a CUDA launcher can call the same bodies later.
 #pragma once
+#include <omp.h>
+
 #include <cstdint>
 
 namespace rbcflow {
@@ -30,6 +32,10 @@ inline void parallel_region(Region&& region) {
 #pragma omp parallel
   region();
 }
+
+// Inside a parallel region: this thread's number and the team's size (0 and 1 outside one).
+inline int thread_num() { return omp_get_thread_num(); }
+inline int team_size() { return omp_get_num_threads(); }
 
 template <class Body>
 inline void team_for(index_t n, Body&& body) {

@@ -156,17 +156,14 @@ class CoupledSolver {
       compute_forces();
       const auto t1 = clock::now();
       // The supports of this step's vertices: spreading now and interpolation after the LBM
-      // step both act at these positions.
-      build_block(cur_);
-      // The background force goes back where the last step spread vertex forces: row by row
-      // over the last block, or vertex by vertex after a cell as large as the box (rare).
+      // step both act at these positions. The background force goes back where the last step
+      // spread vertex forces: row by row over the last block (inside the spreading's parallel
+      // region), or vertex by vertex after a cell as large as the box (rare).
       const bool restore_rows = have_spread_ && prev_.valid;
       if (have_spread_ && !prev_.valid)
         for_each_support(x_spread_.data(),
                          [&](std::int64_t idx) { set_background_force(force, phase, idx); });
-      if (cur_.valid) {
-        spread_block(force, phase, restore_rows);
-      } else {
+      if (!build_and_spread(force, phase, restore_rows)) {
         if (restore_rows)
           launch(prev_.b[0] * prev_.b[1],
                  [&](index_t row) { restore_row(prev_, row, force, phase); });
@@ -186,24 +183,19 @@ class CoupledSolver {
         st.code = ls.code;
         return st;
       }
-      interpolate_velocities();
+      // The vertices move with the fluid, x += u (no-slip), in the interpolation's own loop.
+      const VertexCheck moved = interpolate_and_move();
       std::swap(prev_, cur_);
-      bool finite = true;
-      const std::int64_t n3 = 3 * nv_;
-      for (std::int64_t i = 0; i < n3; ++i) {
-        x_[i] += u_[i];
-        finite = finite && std::isfinite(x_[i]);
-      }
       const auto t4 = clock::now();
       timings_.interpolate += seconds(t3, t4);
       ++steps_;
       ++timings_.steps;
       ++st.steps_done;
-      if (!finite) {
+      if (!moved.finite) {
         st.code = kVertexNaN;
         return st;
       }
-      if (!grid_.periodic_z && !inside_wall_gap()) {
+      if (!grid_.periodic_z && !moved.in_gap) {
         st.code = kVertexLeftBox;
         return st;
       }
@@ -238,7 +230,9 @@ class CoupledSolver {
     if (body_.empty()) {
       force[3 * idx] = force[3 * idx + 1] = force[3 * idx + 2] = T(0);
     } else {
-      const double s = factor_[phase[idx] == kInside ? kInside : kOutside];
+      // A select of two scalars, not an indexed load: vectorised, the latter is a gather, which
+      // is microcoded on this machine (see lookup_rates_scalar in cpp/lattice).
+      const double s = phase[idx] == kInside ? factor_[kInside] : factor_[kOutside];
       force[3 * idx] = T(s * body_[3 * idx]);
       force[3 * idx + 1] = T(s * body_[3 * idx + 1]);
       force[3 * idx + 2] = T(s * body_[3 * idx + 2]);
@@ -290,79 +284,100 @@ class CoupledSolver {
     });
   }
 
-  void build_block(Block& blk) const {
-    const int w = static_cast<int>(kernel_);
-    const int n[3] = {grid_.nx, grid_.ny, grid_.nz};
-    std::int64_t hi[3];
-    for (int c = 0; c < 3; ++c) blk.lo[c] = hi[c] = ibm::support_first(kernel_, x_[c]);
-    for (std::int64_t v = 0; v < nv_; ++v)
-      for (int c = 0; c < 3; ++c) {
-        const std::int64_t f = ibm::support_first(kernel_, x_[3 * v + c]);
-        blk.lo[c] = std::min(blk.lo[c], f);
-        hi[c] = std::max(hi[c], f + w - 1);
-      }
-    blk.valid = true;
-    for (int c = 0; c < 3; ++c) {
-      blk.b[c] = hi[c] - blk.lo[c] + 1;
-      if (blk.b[c] > n[c]) blk.valid = false;  // a cell as large as the box: go direct
-    }
-    if (!blk.valid) return;
-    blk.nb = blk.b[0] * blk.b[1] * blk.b[2];
-    const std::size_t rows = static_cast<std::size_t>(blk.b[0] * blk.b[1]);
-    blk.row_lo.assign(rows, std::int32_t(blk.b[2]));
-    blk.row_hi.assign(rows, -1);
-    // The positions do not move between spreading and interpolation: the kernel weights of
-    // this step are computed once, here, for both.
-    blk.first.resize(static_cast<std::size_t>(3 * nv_));
-    blk.weights.resize(static_cast<std::size_t>(12 * nv_));
-    for (std::int64_t v = 0; v < nv_; ++v) {
-      std::int64_t* first = &blk.first[3 * v];
-      for (int c = 0; c < 3; ++c)
-        first[c] = ibm::weights_1d(kernel_, x_[3 * v + c], &blk.weights[12 * v + 4 * c]) -
-                   blk.lo[c];
-      const std::int32_t z_lo = static_cast<std::int32_t>(first[2]);
-      const std::int32_t z_hi = z_lo + w - 1;
-      for (int a = 0; a < w; ++a)
-        for (int bb = 0; bb < w; ++bb) {
-          const std::size_t row = static_cast<std::size_t>((first[0] + a) * blk.b[1] + first[1] + bb);
-          blk.row_lo[row] = std::min(blk.row_lo[row], z_lo);
-          blk.row_hi[row] = std::max(blk.row_hi[row], z_hi);
-        }
-    }
-  }
-
-  // f(node) += sum_v F_v delta(node - X_v): accumulated in double in the block, vertex by vertex
-  // in index order, then added to the force field once per node, after the background force
-  // has been put back where the previous step spread. One parallel region: the threads split
-  // the block into slabs of x planes and each adds only the contributions that land in its slab,
-  // still in vertex order, so every node's sum is the same for any number of threads.
-  void spread_block(T* force, const std::uint8_t* phase, bool restore) {
+  // Builds this step's block (cur_) and spreads the vertex forces into it, in one parallel
+  // region: each vertex's kernel weights and first support node (a loop over the vertices),
+  // the bounding box (a min/max over the threads' partial boxes), then per x slab of the block
+  // its rows' z ranges and its share of the spreading, then the block added to the force field.
+  // Every result is independent of the thread count: the weights are per vertex, the ranges and
+  // the box are minima and maxima, and each slab adds its vertices in index order. Returns false
+  // (and spreads nothing) when the block would be larger than the box: the caller goes direct.
+  bool build_and_spread(T* force, const std::uint8_t* phase, bool restore) {
     switch (kernel_) {
       case ibm::Kernel::Peskin2:
-        return spread_block_w<2>(force, phase, restore);
+        return build_and_spread_w<2>(force, phase, restore);
       case ibm::Kernel::Peskin3:
-        return spread_block_w<3>(force, phase, restore);
+        return build_and_spread_w<3>(force, phase, restore);
       case ibm::Kernel::Peskin4:
-        return spread_block_w<4>(force, phase, restore);
+        return build_and_spread_w<4>(force, phase, restore);
     }
+    return false;
   }
 
   template <int W>
-  void spread_block_w(T* force, const std::uint8_t* phase, bool restore) {
-    const Block& blk = cur_;
-    fblock_.resize(static_cast<std::size_t>(3 * blk.nb));
-    const std::int64_t parts = std::min<std::int64_t>(max_threads(), blk.b[0]);
-    const std::int64_t plane = 3 * blk.b[1] * blk.b[2];
+  bool build_and_spread_w(T* force, const std::uint8_t* phase, bool restore) {
+    Block& blk = cur_;
+    const int n[3] = {grid_.nx, grid_.ny, grid_.nz};
+    const int nth = max_threads();
+    box_.assign(static_cast<std::size_t>(6 * nth), 0);
+    blk.first.resize(static_cast<std::size_t>(3 * nv_));
+    blk.weights.resize(static_cast<std::size_t>(12 * nv_));
+    std::int64_t parts = 1;
     parallel_region([&] {
+      // Kernel weights and first support nodes (absolute) of this step, for the spreading now
+      // and the interpolation after the LBM step: the positions do not move in between.
+      std::int64_t lo[3], hi[3];
+      for (int c = 0; c < 3; ++c) {
+        lo[c] = ibm::support_first(kernel_, x_[c]);
+        hi[c] = lo[c] + W - 1;
+      }
+      team_for(nv_, [&](index_t v) {
+        std::int64_t* first = &blk.first[3 * v];
+        for (int c = 0; c < 3; ++c) {
+          first[c] = ibm::weights_1d(kernel_, x_[3 * v + c], &blk.weights[12 * v + 4 * c]);
+          lo[c] = std::min(lo[c], first[c]);
+          hi[c] = std::max(hi[c], first[c] + W - 1);
+        }
+      });
+      {
+        std::int64_t* mine = &box_[6 * thread_num()];
+        for (int c = 0; c < 3; ++c) {
+          mine[c] = lo[c];
+          mine[3 + c] = hi[c];
+        }
+      }
+#pragma omp barrier
+#pragma omp single
+      {
+        const int team = team_size();
+        std::int64_t top[3];
+        for (int c = 0; c < 3; ++c) {
+          blk.lo[c] = box_[c];
+          top[c] = box_[3 + c];
+          for (int t = 1; t < team; ++t) {
+            blk.lo[c] = std::min(blk.lo[c], box_[6 * t + c]);
+            top[c] = std::max(top[c], box_[6 * t + 3 + c]);
+          }
+        }
+        blk.valid = true;
+        for (int c = 0; c < 3; ++c) {
+          blk.b[c] = top[c] - blk.lo[c] + 1;
+          if (blk.b[c] > n[c]) blk.valid = false;  // a cell as large as the box: go direct
+        }
+        if (blk.valid) {
+          blk.nb = blk.b[0] * blk.b[1] * blk.b[2];
+          const std::size_t rows = static_cast<std::size_t>(blk.b[0] * blk.b[1]);
+          blk.row_lo.resize(rows);
+          blk.row_hi.resize(rows);
+          fblock_.resize(static_cast<std::size_t>(3 * blk.nb));
+          parts = std::min<std::int64_t>(team, blk.b[0]);
+        }
+      }  // implicit barrier: every thread sees the block's shape
+      if (!blk.valid) return;
       if (restore)
         team_for_nowait(prev_.b[0] * prev_.b[1],
                         [&](index_t row) { restore_row(prev_, row, force, phase); });
+      const std::int64_t plane = blk.b[1] * blk.b[2];
       team_for(parts, [&](index_t p) {
         const std::int64_t x_lo = p * blk.b[0] / parts, x_hi = (p + 1) * blk.b[0] / parts;
-        std::fill(fblock_.begin() + x_lo * plane, fblock_.begin() + x_hi * plane, 0.0);
+        std::fill(blk.row_lo.begin() + x_lo * blk.b[1], blk.row_lo.begin() + x_hi * blk.b[1],
+                  std::int32_t(blk.b[2]));
+        std::fill(blk.row_hi.begin() + x_lo * blk.b[1], blk.row_hi.begin() + x_hi * blk.b[1], -1);
+        std::fill(fblock_.begin() + 3 * x_lo * plane, fblock_.begin() + 3 * x_hi * plane, 0.0);
         for (std::int64_t v = 0; v < nv_; ++v) {
-          const std::int64_t* first = &blk.first[3 * v];
-          if (first[0] >= x_hi || first[0] + W <= x_lo) continue;
+          const std::int64_t fi = blk.first[3 * v] - blk.lo[0];
+          if (fi >= x_hi || fi + W <= x_lo) continue;
+          const std::int64_t fj = blk.first[3 * v + 1] - blk.lo[1];
+          const std::int64_t fk = blk.first[3 * v + 2] - blk.lo[2];
           const double* wx = &blk.weights[12 * v];
           const double* wy = wx + 4;
           const double* wz = wx + 8;
@@ -373,13 +388,17 @@ class CoupledSolver {
               wzr[3 * c + d] = wz[c];
               Fr[3 * c + d] = f_[3 * v + d];
             }
-          const int a0 = static_cast<int>(std::max<std::int64_t>(0, x_lo - first[0]));
-          const int a1 = static_cast<int>(std::min<std::int64_t>(W, x_hi - first[0]));
+          const int a0 = static_cast<int>(std::max<std::int64_t>(0, x_lo - fi));
+          const int a1 = static_cast<int>(std::min<std::int64_t>(W, x_hi - fi));
+          const std::int32_t z_lo = static_cast<std::int32_t>(fk);
+          const std::int32_t z_hi = z_lo + W - 1;
           for (int a = a0; a < a1; ++a) {
             for (int bb = 0; bb < W; ++bb) {
+              const std::size_t r = static_cast<std::size_t>((fi + a) * blk.b[1] + fj + bb);
+              blk.row_lo[r] = std::min(blk.row_lo[r], z_lo);
+              blk.row_hi[r] = std::max(blk.row_hi[r], z_hi);
               const double wxy = wx[a] * wy[bb];
-              double* row =
-                  &fblock_[3 * (((first[0] + a) * blk.b[1] + first[1] + bb) * blk.b[2] + first[2])];
+              double* row = &fblock_[3 * (r * blk.b[2] + fk)];
 #pragma omp simd
               for (int m = 0; m < 3 * W; ++m) row[m] += (wxy * wzr[m]) * Fr[m];
             }
@@ -395,11 +414,30 @@ class CoupledSolver {
         });
       });
     });
+    return blk.valid;
+  }
+
+  // What the vertices' move found: all positions finite, and (with walls) every vertex still at
+  // least half a kernel width inside them.
+  struct VertexCheck {
+    bool finite = true, in_gap = true;
+  };
+
+  // Vertex v moves with the fluid velocity interpolated there: x += u (no-slip).
+  void move_vertex(std::int64_t v, VertexCheck& chk) {
+    for (int d = 0; d < 3; ++d) {
+      x_[3 * v + d] += u_[3 * v + d];
+      chk.finite = chk.finite && std::isfinite(x_[3 * v + d]);
+    }
+    const double z = x_[3 * v + 2];
+    const double gap = kernel_half_width();
+    chk.in_gap = chk.in_gap && z >= -0.5 + gap && z <= grid_.nz - 0.5 - gap;
   }
 
   // u at every vertex, u = sum over its support of delta * u_node (MODEL.md section 6): each
-  // support node's velocity computed once into the block, then every vertex sums its stencil.
-  void interpolate_velocities() {
+  // support node's velocity computed once into the block, then every vertex sums its stencil
+  // and moves.
+  VertexCheck interpolate_and_move() {
     const Block& blk = cur_;
     if (!blk.valid) {
       ibm::interpolate_velocity(
@@ -409,7 +447,9 @@ class CoupledSolver {
             lat_.node_macroscopic(idx, rho, u);
           },
           u_.data());
-      return;
+      VertexCheck chk;
+      for (std::int64_t v = 0; v < nv_; ++v) move_vertex(v, chk);
+      return chk;
     }
     switch (kernel_) {
       case ibm::Kernel::Peskin2:
@@ -419,12 +459,14 @@ class CoupledSolver {
       case ibm::Kernel::Peskin4:
         return interpolate_block_w<4>();
     }
+    return {};
   }
 
   template <int W>
-  void interpolate_block_w() {
+  VertexCheck interpolate_block_w() {
     const Block& blk = cur_;
     ublock_.resize(static_cast<std::size_t>(3 * blk.nb));
+    checks_.assign(static_cast<std::size_t>(max_threads()), VertexCheck{});
     parallel_region([&] {
       // Row by row along z over the row's range (the lattice's z lines are contiguous, so each
       // run is one vectorised line_velocity call).
@@ -451,12 +493,13 @@ class CoupledSolver {
           lat_.line_velocity(i, j, k, static_cast<int>(len), &ublock_[3 * m]);
         });
       });
-      team_for(nv_, [&](index_t v) {
+      VertexCheck chk;  // this thread's, stored once at the end (no false sharing)
+      team_for_nowait(nv_, [&](index_t v) {
         const double* wx = &blk.weights[12 * v];
         const double* wy = wx + 4;
         const double* wz = wx + 8;
-        const std::int64_t fi = blk.first[3 * v], fj = blk.first[3 * v + 1],
-                           fk = blk.first[3 * v + 2];
+        const std::int64_t fi = blk.first[3 * v] - blk.lo[0], fj = blk.first[3 * v + 1] - blk.lo[1],
+                           fk = blk.first[3 * v + 2] - blk.lo[2];
         double wzr[3 * W], acc[3 * W];
         for (int c = 0; c < W; ++c)
           for (int d = 0; d < 3; ++d) {
@@ -476,8 +519,16 @@ class CoupledSolver {
           for (int c = 0; c < W; ++c) u += acc[3 * c + d];
           u_[3 * v + d] = u;
         }
+        move_vertex(v, chk);
       });
+      checks_[static_cast<std::size_t>(thread_num())] = chk;
     });
+    VertexCheck all;
+    for (const VertexCheck& c : checks_) {
+      all.finite = all.finite && c.finite;
+      all.in_gap = all.in_gap && c.in_gap;
+    }
+    return all;
   }
 
   // Visits every lattice node in the kernel support of every vertex (with repeats).
@@ -491,16 +542,6 @@ class CoupledSolver {
     }
   }
 
-  bool inside_wall_gap() const {
-    const double lo = -0.5 + kernel_half_width();
-    const double hi = grid_.nz - 0.5 - kernel_half_width();
-    for (std::int64_t v = 0; v < nv_; ++v) {
-      const double z = x_[3 * v + 2];
-      if (z < lo || z > hi) return false;
-    }
-    return true;
-  }
-
   lattice::Lattice<T>& lat_;
   membrane::Membrane& mem_;
   std::int64_t nv_;
@@ -510,6 +551,8 @@ class CoupledSolver {
   Block cur_, prev_;             // this step's and the previous step's support blocks
   std::vector<double> fblock_;   // spread forces on cur_
   std::vector<double> ublock_;   // velocities on cur_
+  std::vector<std::int64_t> box_;      // per thread: its vertices' support box (lo x y z, hi x y z)
+  std::vector<VertexCheck> checks_;    // per thread: what its vertices' move found
   double factor_[2] = {1.0, 1.0};
   ibm::Kernel kernel_;
   ibm::Grid grid_;

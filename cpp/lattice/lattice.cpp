@@ -207,6 +207,9 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
     constexpr int kBuf = kMax > 0 ? kMax : 64;
     double drho[kBuf], jx[kBuf], jy[kBuf], jz[kBuf];
     for (int k = 0; k < m; ++k) drho[k] = jx[k] = jy[k] = jz[k] = 0.0;
+    // Unrolled over q, so that the lattice velocities are constants and the vector loop runs
+    // along k over contiguous populations (left to itself GCC vectorised across q, with gathers).
+#pragma GCC unroll 19
     for (int q = 0; q < Q; ++q) {
       const T* h = src[q] + c0;
       const double ex = cx[q], ey = cy[q], ez = cz[q];
