@@ -198,9 +198,9 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
   }
   const T* F = force_.data() + 3 * line_index(i, j);
   // Nodes c0 .. c0 + m - 1. The runs the interpolation asks for are 4-20 nodes long, so a
-  // run of at least kV nodes goes in chunks of exactly kV (the last one overlapping the one
-  // before: those nodes are computed twice, with the same bits), which the compiler turns into
-  // straight vector code without remainder loops; shorter runs take the general loop.
+  // run goes in chunks of exactly 8 or 4 nodes (the last one overlapping the one before: those
+  // nodes are computed twice, with the same bits), which the compiler turns into straight
+  // vector code without remainder loops; runs shorter than 4 take the general loop.
   auto chunk = [&](int c0, auto m_tag) {
     constexpr int kMax = decltype(m_tag)::value;
     const int m = kMax > 0 ? kMax : std::min(64, b - c0);
@@ -232,15 +232,25 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
       out[2] = (jz[k] + 0.5 * double(f[2])) / rho;
     }
   };
-  constexpr int kV = 8;
-  using Fixed = std::integral_constant<int, kV>;
+  // The last chunk is one of 8 or of 4 nodes, whichever overlaps less (a run of 11 computes
+  // 12 nodes rather than 16).
+  using Fixed = std::integral_constant<int, 8>;
+  using Half = std::integral_constant<int, 4>;
   using General = std::integral_constant<int, 0>;
-  if (b - a >= kV) {
+  const int n = b - a;
+  if (n >= 8) {
     int c0 = a;
-    for (; c0 + kV <= b; c0 += kV) chunk(c0, Fixed{});
-    if (c0 < b) chunk(b - kV, Fixed{});
+    for (; c0 + 8 <= b; c0 += 8) chunk(c0, Fixed{});
+    if (b - c0 > 4) {
+      chunk(b - 8, Fixed{});
+    } else if (b > c0) {
+      chunk(b - 4, Half{});
+    }
+  } else if (n >= 4) {
+    chunk(a, Half{});
+    if (n > 4) chunk(b - 4, Half{});
   } else {
-    for (int c0 = a; c0 < b; c0 += 64) chunk(c0, General{});
+    chunk(a, General{});
   }
 }
 
@@ -290,7 +300,10 @@ void Lattice<T>::set_populations(const double* f) {
 
 template <class T>
 void Lattice<T>::NodeArrays::resize(std::size_t m) {
-  for (auto* v : {&fx, &fy, &fz, &om_plus, &om_minus, &usq}) v->assign(m, T(0));
+  // Two cache lines of slack at the end: the threads' scratch arrays are separate heap blocks,
+  // and the last line one thread writes must not be the first line of another thread's block.
+  const std::size_t slack = 128 / sizeof(T);
+  for (auto* v : {&fx, &fy, &fz, &om_plus, &om_minus, &usq}) v->assign(m + slack, T(0));
 }
 
 namespace {
@@ -425,9 +438,6 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
   const int ends[2] = {0, nz - 1};
   const int nends = nz == 1 ? 1 : 2;
   const int nbuf = nleft + nends;
-  // The buffered run in whole vectors: the lanes past nbuf hold stale (finite) values of an
-  // earlier line, are collided, never written back, and left out of the stability check.
-  const int npad = (nbuf + kVec - 1) / kVec * kVec;
   // End node e, slot s: in the neighbour line, at dst[s] + end_off (periodic wrap in z
   // included), or with a wall the node's own slot opp(s), at f + base + end_off.
   std::int64_t end_off[2][Q];
@@ -450,9 +460,39 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
       }
     }
   }
+  // The buffered nodes of several lines are collided together: at nz = 25 a line leaves 9
+  // nodes for the buffer, which alone would take a run of 16 lanes (fp64) for 9 nodes. Every
+  // node's slots are touched by that node only, so deferring a line's buffered nodes past the
+  // next lines' vector runs changes nothing; each node's update is the same, so are the bits.
+  const std::int64_t nl = std::int64_t(nx_) * ny_;
   const int ny = ny_;
-  launch_with_scratch(std::int64_t(nx_) * ny_, scratch, [&, f, n, nz, ny](index_t l,
-                                                                          Scratch& s) {
+  auto flush = [&](Scratch& s) {
+    const int fill = s.rest_lines.empty() ? 0
+                                           : s.rest_lines.back().first + nbuf;
+    if (fill == 0) return;
+    // Lanes past fill hold stale (finite) values of earlier lines: collided, never written
+    // back, and left out of the stability check.
+    const int npad = (fill + kVec - 1) / kVec * kVec;
+    T* hb = s.rest_h.data();
+    NodeArrays& a = s.rest;
+    T* hslot[Q];
+    for (int q = 0; q < Q; ++q) hslot[q] = hb + q * kRest;
+    // Local kind on the buffer: population q read from row q, the post-collision one written
+    // to row opp(q), the row that holds what slot q gave; it goes back to slot q.
+    collide_range<C, Swap::Local, T>(hslot, 0, npad, a.fx.data(), a.fy.data(), a.fz.data(),
+                                     a.om_plus.data(), a.om_minus.data(), a.usq.data());
+    reduce_stability(a, 0, fill, s);
+    for (const BufferedLine& bl : s.rest_lines) {
+      for (int q = 0; q < Q; ++q) {
+        const T* row = hb + opp(q) * kRest + bl.first;
+        T* to = bl.slot[q] + k0;
+        for (int m = 0; m < nleft; ++m) to[m] = row[m];
+        for (int e = 0; e < nends; ++e) *bl.end_addr[e][q] = row[nleft + e] + end_corr[e][q];
+      }
+    }
+    s.rest_lines.clear();
+  };
+  auto line_body = [&, f, n, nz, ny](std::int64_t l, Scratch& s) {
     const int i = static_cast<int>(l / ny);
     const int j = static_cast<int>(l % ny);
     const std::int64_t base = l * nz;
@@ -464,53 +504,51 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
       dst[q] = f + q * n + line_index(wrap_x(i + cx[q]), wrap_y(j + cy[q]));
     // Population q is written to slot q of x + c_q; population opp(q) arrives from the same
     // place (x - c_opp(q) = x + c_q, slot opp(opp(q)) = q): one pointer per slot.
-    T* slot[Q];
-    for (int q = 0; q < Q; ++q) slot[q] = dst[q] + cz[q];
+    BufferedLine bl;
+    T* const* slot = bl.slot;
+    for (int q = 0; q < Q; ++q) bl.slot[q] = dst[q] + cz[q];
     if (nvec > 0) collide_line<C, Swap::Stream>(slot, 1, 1 + nvec, s.line, s);
-    // The rest of the line through a buffer, as one more SIMD run (left to the vector loop's
-    // remainder, narrower vectors and scalar, and the end nodes one by one, these up to
-    // kVec + 1 nodes cost as much as 60 others at nz = 128): the
-    // interior nodes k0 .. nz - 2 left over, then the end nodes k = 0 and nz - 1 (or the single
-    // node of nz = 1), where the z neighbour wraps around (periodic) or is a wall. Slot s
-    // carries population opp(s), which arrives from x + c_s, and receives population s, which
-    // leaves towards x + c_s. With a wall there, half-way bounce-back: both are the node's own
-    // slot opp(s) (where the local step left population opp(s) reversed), the incoming value
-    // with the moving-wall term added and the outgoing one with it removed,
-    // -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)].
-    T* end_addr[2][Q];
+    // The rest of the line through the buffer (left to the vector loop's remainder, narrower
+    // vectors and scalar, and the end nodes one by one, these up to kVec + 1 nodes cost as
+    // much as 60 others at nz = 128): the interior nodes k0 .. nz - 2 left over, then the end
+    // nodes k = 0 and nz - 1 (or the single node of nz = 1), where the z neighbour wraps
+    // around (periodic) or is a wall. Slot s carries population opp(s), which arrives from
+    // x + c_s, and receives population s, which leaves towards x + c_s. With a wall there,
+    // half-way bounce-back: both are the node's own slot opp(s) (where the local step left
+    // population opp(s) reversed), the incoming value with the moving-wall term added and the
+    // outgoing one with it removed, -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)].
     for (int e = 0; e < nends; ++e)
       for (int q = 0; q < Q; ++q)
-        end_addr[e][q] = (end_own[e][q] ? f + base : dst[q]) + end_off[e][q];
-    T* hb = s.rest_h.data();
+        bl.end_addr[e][q] = (end_own[e][q] ? f + base : dst[q]) + end_off[e][q];
+    if (!s.rest_lines.empty() && s.rest_lines.back().first + 2 * nbuf > kRest) flush(s);
+    bl.first = s.rest_lines.empty() ? 0 : s.rest_lines.back().first + nbuf;
+    T* hb = s.rest_h.data() + bl.first;
     for (int q = 0; q < Q; ++q) {
       T* row = hb + opp(q) * kRest;  // slot q gives population opp(q)
       const T* from = slot[q] + k0;
       for (int m = 0; m < nleft; ++m) row[m] = from[m];
-      for (int e = 0; e < nends; ++e) row[nleft + e] = *end_addr[e][q] + end_corr[e][q];
+      for (int e = 0; e < nends; ++e) row[nleft + e] = *bl.end_addr[e][q] + end_corr[e][q];
     }
     NodeArrays& a = s.rest;
     for (int m = 0; m < nbuf; ++m) {
       const int k = m < nleft ? k0 + m : ends[m - nleft];
-      a.fx[m] = s.line.fx[k];
-      a.fy[m] = s.line.fy[k];
-      a.fz[m] = s.line.fz[k];
-      a.om_plus[m] = s.line.om_plus[k];
-      a.om_minus[m] = s.line.om_minus[k];
+      a.fx[bl.first + m] = s.line.fx[k];
+      a.fy[bl.first + m] = s.line.fy[k];
+      a.fz[bl.first + m] = s.line.fz[k];
+      a.om_plus[bl.first + m] = s.line.om_plus[k];
+      a.om_minus[bl.first + m] = s.line.om_minus[k];
     }
-    // Local kind on the buffer: population q read from row q, the post-collision one written
-    // to row opp(q), the row that holds what slot q gave; it goes back to slot q.
-    T* hslot[Q];
-    for (int q = 0; q < Q; ++q) hslot[q] = hb + q * kRest;
-    collide_range<C, Swap::Local, T>(hslot, 0, npad, a.fx.data(), a.fy.data(), a.fz.data(),
-                                     a.om_plus.data(), a.om_minus.data(), a.usq.data());
-    reduce_stability(a, 0, nbuf, s);
-    for (int q = 0; q < Q; ++q) {
-      const T* row = hb + opp(q) * kRest;
-      T* to = slot[q] + k0;
-      for (int m = 0; m < nleft; ++m) to[m] = row[m];
-      for (int e = 0; e < nends; ++e) *end_addr[e][q] = row[nleft + e] + end_corr[e][q];
-    }
-  }, parallel_step());
+    s.rest_lines.push_back(bl);
+  };
+  // Each thread its contiguous range of lines (static schedule), then its last buffer.
+#pragma omp parallel if (parallel_step())
+  {
+    Scratch& s = scratch[static_cast<std::size_t>(omp_get_thread_num())];
+    s.rest_lines.clear();
+#pragma omp for schedule(static) nowait
+    for (std::int64_t l = 0; l < nl; ++l) line_body(l, s);
+    flush(s);
+  }
 }
 
 template <class T>
@@ -522,7 +560,8 @@ StepStatus Lattice<T>::run(std::int64_t nsteps) {
       s.line.resize(static_cast<std::size_t>(nz_));
       s.rest.resize(kRest);
       s.chunk.resize(kChunk);
-      s.rest_h.assign(std::size_t(Q) * kRest, T(0));
+      s.rest_h.assign(std::size_t(Q) * kRest + 128 / sizeof(T), T(0));  // slack as above
+      s.rest_lines.reserve(kRest);
     }
   }
   double max_usq = 0.0;

@@ -88,17 +88,29 @@ class Lattice {
     void resize(std::size_t m);
   };
   // Odd step: a line's interior runs in whole vectors of kVec nodes; the rest (up to kVec - 1
-  // interior nodes and the two end nodes) is copied into a buffer and collided as one more run.
+  // interior nodes and the two end nodes) is copied into a buffer, and the buffers of
+  // consecutive lines are collided together as one more run once it holds kRest nodes.
   static constexpr int kVec = int(64 / sizeof(T));  // one 512-bit vector
-  static constexpr int kRest = 2 * kVec;  // buffer capacity, >= kVec + 1
+  static constexpr int kRest = 4 * kVec;  // buffer capacity, >= kVec + 1
+  // Where the buffered nodes of one line go back to: its slot pointers (the leftover interior
+  // nodes) and its end nodes' addresses, and where its nodes start in the buffer.
+  struct BufferedLine {
+    T* slot[19];
+    T* end_addr[2][19];
+    int first;
+  };
   // Nodes per run of the local (even) step, which ignores the z lines: a multiple of kVec,
   // small enough that the run's six per-node input arrays stay in L1 until the collision.
   static constexpr int kChunk = 32 * kVec;
-  struct Scratch {
+  // One per thread, each on its own cache lines: the threads write their stability counters
+  // (and buffer bookkeeping) once per line, and adjacent scratches shared a line (false sharing,
+  // measured as a 10-50 % slower streaming step at two threads).
+  struct alignas(128) Scratch {
     NodeArrays chunk;     // kChunk
     NodeArrays line;      // nz
     NodeArrays rest;      // kRest
     std::vector<T> rest_h;  // Q * kRest: population q of buffered node m at q * kRest + m
+    std::vector<BufferedLine> rest_lines;  // the lines whose nodes are in the buffer
     double max_usq = 0.0;
     std::int64_t n_nan = 0, n_fast = 0;
   };
