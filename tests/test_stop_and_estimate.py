@@ -387,7 +387,7 @@ def test_estimate_matches_the_arrays_the_run_allocates() -> None:
         assert tuple(est.shape) == sim.box.shape and est.nodes == math.prod(sim.box.shape)
         item = ITEMSIZE[precision]
         mib = 2**20
-        assert est.memory_mib["populations"] == core.storage_size * item / mib
+        assert est.memory_mib["populations"] == core.resident_size * item / mib
         assert est.memory_mib["force"] == sim.fluid.force.nbytes / mib
         assert est.memory_mib["phase"] == sim.fluid.phase.nbytes / mib
         assert est.memory_mib["checkpoint"] == core.storage_size * 8 / mib

@@ -127,6 +127,8 @@ void bind_one(nb::module_& m, const char* name) {
           },
           nb::arg("f"))
       .def_prop_ro("storage_size", &L::storage_size)
+      .def_prop_ro("resident_size", &L::resident_size,
+                   "populations held in memory (ghost nodes and padding included)")
       .def(
           "get_storage",
           [](const L& l, Arr s) {

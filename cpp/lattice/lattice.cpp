@@ -55,7 +55,11 @@ Lattice<T>::Lattice(int nx, int ny, int nz, Collision c, double magic)
       ny_(ny),
       nz_(nz),
       n_(std::int64_t(nx) * ny * nz),
-      stride_(padded_stride_t<T>(n_)),
+      lz_(std::int64_t(nz) + 2),
+      head_(kVec),
+      // kVec positions of slack after the last line too: a ghost's neighbour in z is one beyond.
+      stride_(padded_stride_t<T>(head_ + std::int64_t(nx) * ny * lz_ + kVec)),
+      storage_stride_(padded_stride_t<T>(n_)),
       collision_(c),
       magic_(magic) {
   if (nx < 1 || ny < 1 || nz < 1) throw std::invalid_argument("lattice sizes must be >= 1");
@@ -84,6 +88,10 @@ void Lattice<T>::set_walls_z(bool enabled, const double u_lo[3], const double u_
     u_lo_[c] = enabled ? u_lo[c] : 0.0;
     u_hi_[c] = enabled ? u_hi[c] : 0.0;
   }
+  for (int q = 0; q < Q; ++q) {
+    corr_lo_[q] = T(6.0 * w[q] * (cx[q] * u_lo_[0] + cy[q] * u_lo_[1] + cz[q] * u_lo_[2]));
+    corr_hi_[q] = T(6.0 * w[q] * (cx[q] * u_hi_[0] + cy[q] * u_hi_[1] + cz[q] * u_hi_[2]));
+  }
 }
 
 template <class T>
@@ -91,7 +99,7 @@ void Lattice<T>::init_equilibrium(double rho, const double u[3]) {
   for (int q = 0; q < Q; ++q) {
     const T h = T(shifted_equilibrium(q, rho, u[0], u[1], u[2]));
     T* fq = f_.data() + q * stride_;
-    launch(n_, [=](index_t i) { fq[i] = h; });
+    launch(stride_, [=](index_t i) { fq[i] = h; });  // the ghosts too: finite from the start
   }
   odd_ = false;
   time_step_ = 0;
@@ -102,8 +110,9 @@ void Lattice<T>::init_equilibrium_fields(const double* rho, const double* u) {
   T* f = f_.data();
   const std::int64_t n = stride_;
   launch(n_, [=](index_t i) {
+    const std::int64_t p = node_pos(i);
     for (int q = 0; q < Q; ++q)
-      f[q * n + i] = T(shifted_equilibrium(q, rho[i], u[3 * i], u[3 * i + 1], u[3 * i + 2]));
+      f[q * n + p] = T(shifted_equilibrium(q, rho[i], u[3 * i], u[3 * i + 1], u[3 * i + 2]));
   });
   odd_ = false;
   time_step_ = 0;
@@ -111,22 +120,16 @@ void Lattice<T>::init_equilibrium_fields(const double* rho, const double* u) {
 
 template <class T>
 T Lattice<T>::incoming(std::int64_t idx, int q) const {
-  if (!odd_) return f_[q * stride_ + idx];
+  if (!odd_) return f_[q * stride_ + node_pos(idx)];
   const int k = static_cast<int>(idx % nz_);
   const std::int64_t ij = idx / nz_;
   const int j = static_cast<int>(ij % ny_);
   const int i = static_cast<int>(ij / ny_);
-  if (walls_ && cz[q] == 1 && k == 0) {
-    double cu = cx[q] * u_lo_[0] + cy[q] * u_lo_[1] + cz[q] * u_lo_[2];
-    return f_[q * stride_ + idx] + T(6.0 * w[q] * cu);
-  }
-  if (walls_ && cz[q] == -1 && k == nz_ - 1) {
-    double cu = cx[q] * u_hi_[0] + cy[q] * u_hi_[1] + cz[q] * u_hi_[2];
-    return f_[q * stride_ + idx] + T(6.0 * w[q] * cu);
-  }
+  if (walls_ && cz[q] == 1 && k == 0) return f_[q * stride_ + node_pos(idx)] + corr_lo_[q];
+  if (walls_ && cz[q] == -1 && k == nz_ - 1) return f_[q * stride_ + node_pos(idx)] + corr_hi_[q];
   int kk = k - cz[q];
   kk = kk < 0 ? kk + nz_ : (kk >= nz_ ? kk - nz_ : kk);
-  const std::int64_t src = line_index(wrap_x(i - cx[q]), wrap_y(j - cy[q])) + kk;
+  const std::int64_t src = spos(line_of(wrap_x(i - cx[q]), wrap_y(j - cy[q]))) + kk;
   return f_[opp(q) * stride_ + src];
 }
 
@@ -139,11 +142,13 @@ void Lattice<T>::node_macroscopic(std::int64_t idx, double& rho, double u[3]) co
     jy += cy[q] * h;
     jz += cz[q] * h;
   };
+  const std::int64_t p = node_pos(idx);
   if (!odd_) {
-    for (int q = 0; q < Q; ++q) add(q, f_[q * stride_ + idx]);
+    for (int q = 0; q < Q; ++q) add(q, f_[q * stride_ + p]);
   } else {
-    // The IBM interpolation calls this for every support node every step: decompose the index
-    // and find the neighbour lines once, not once per direction as incoming() does.
+    // The IBM interpolation calls this for support nodes every step: decompose the index and
+    // find the neighbour lines once, not once per direction as incoming() does. (Between the
+    // steps the ghosts are stale: the end nodes wrap or meet a wall here.)
     const int k = static_cast<int>(idx % nz_);
     const std::int64_t ij = idx / nz_;
     const int j = static_cast<int>(ij % ny_);
@@ -151,17 +156,15 @@ void Lattice<T>::node_macroscopic(std::int64_t idx, double& rho, double u[3]) co
     const int km = k == 0 ? nz_ - 1 : k - 1, kp = k == nz_ - 1 ? 0 : k + 1;
     for (int q = 0; q < Q; ++q) {
       if (walls_ && cz[q] == 1 && k == 0) {
-        const double cu = cx[q] * u_lo_[0] + cy[q] * u_lo_[1] + cz[q] * u_lo_[2];
-        add(q, f_[q * stride_ + idx] + T(6.0 * w[q] * cu));
+        add(q, f_[q * stride_ + p] + corr_lo_[q]);
         continue;
       }
       if (walls_ && cz[q] == -1 && k == nz_ - 1) {
-        const double cu = cx[q] * u_hi_[0] + cy[q] * u_hi_[1] + cz[q] * u_hi_[2];
-        add(q, f_[q * stride_ + idx] + T(6.0 * w[q] * cu));
+        add(q, f_[q * stride_ + p] + corr_hi_[q]);
         continue;
       }
       const int kk = cz[q] == 0 ? k : (cz[q] > 0 ? km : kp);
-      const std::int64_t src = line_index(wrap_x(i - cx[q]), wrap_y(j - cy[q])) + kk;
+      const std::int64_t src = spos(line_of(wrap_x(i - cx[q]), wrap_y(j - cy[q]))) + kk;
       add(q, f_[opp(q) * stride_ + src]);
     }
   }
@@ -174,8 +177,8 @@ void Lattice<T>::node_macroscopic(std::int64_t idx, double& rho, double u[3]) co
 
 template <class T>
 void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
-  // Odd parity reads node x - c_q: the line's end nodes (k = 0, nz - 1) wrap or meet a wall, so
-  // they take the general path; so do both parities' nodes when the line is too short to bother.
+  // Odd parity reads node x - c_q: the line's end nodes (k = 0, nz - 1) wrap or meet a wall (the
+  // ghosts are filled only inside the streaming step), so they take the general path.
   int a = k0, b = k0 + len;
   if (odd_) {
     while (a < b && a == 0) {
@@ -192,9 +195,9 @@ void Lattice<T>::line_velocity(int i, int j, int k0, int len, double* u) const {
   if (a >= b) return;
   const T* src[Q];
   for (int q = 0; q < Q; ++q) {
-    src[q] = odd_ ? f_.data() + opp(q) * stride_ + line_index(wrap_x(i - cx[q]), wrap_y(j - cy[q])) -
+    src[q] = odd_ ? f_.data() + opp(q) * stride_ + spos(line_of(wrap_x(i - cx[q]), wrap_y(j - cy[q]))) -
                         cz[q]
-                  : f_.data() + q * stride_ + line_index(i, j);
+                  : f_.data() + q * stride_ + spos(line_of(i, j));
   }
   const T* F = force_.data() + 3 * line_index(i, j);
   // Nodes c0 .. c0 + m - 1. The runs the interpolation asks for are 4-20 nodes long, so a
@@ -262,8 +265,8 @@ void Lattice<T>::prefetch_line_velocity(int i, int j, int k0, int len) const {
   const std::size_t bytes = std::size_t(b - a) * sizeof(T);
   for (int q = 0; q < Q; ++q) {
     const T* src = odd_ ? f_.data() + opp(q) * stride_ +
-                              line_index(wrap_x(i - cx[q]), wrap_y(j - cy[q])) - cz[q] + a
-                        : f_.data() + q * stride_ + line_index(i, j) + a;
+                              spos(line_of(wrap_x(i - cx[q]), wrap_y(j - cy[q]))) - cz[q] + a
+                        : f_.data() + q * stride_ + spos(line_of(i, j)) + a;
     const char* p = reinterpret_cast<const char*>(src);
     for (std::size_t o = 0; o < bytes + 63; o += 64) __builtin_prefetch(p + std::min(o, bytes - 1));
   }
@@ -293,7 +296,8 @@ void Lattice<T>::set_populations(const double* f) {
   T* dst = f_.data();
   const std::int64_t n = n_, sn = stride_;
   launch(n_, [=](index_t i) {
-    for (int q = 0; q < Q; ++q) dst[q * sn + i] = T(f[q * n + i] - w[q]);
+    const std::int64_t p = node_pos(i);
+    for (int q = 0; q < Q; ++q) dst[q * sn + p] = T(f[q * n + i] - w[q]);
   });
   odd_ = false;
 }
@@ -304,6 +308,8 @@ void Lattice<T>::NodeArrays::resize(std::size_t m) {
   // and the last line one thread writes must not be the first line of another thread's block.
   const std::size_t slack = 128 / sizeof(T);
   for (auto* v : {&fx, &fy, &fz, &om_plus, &om_minus, &usq}) v->assign(m + slack, T(0));
+  ghost.assign(m + 128 / sizeof(int), 0);
+  phase.assign(m + 128, 0);
 }
 
 namespace {
@@ -340,40 +346,77 @@ void lookup_rates(const std::uint8_t* __restrict ph, const T* tp, const T* tm,
 }  // namespace
 
 template <class T>
-void Lattice<T>::prepare_line(std::int64_t base, int nz, NodeArrays& a) const {
-  // Distinct arrays (scratch and force): restrict lets the AoS split vectorise (permutes).
-  const T* __restrict F = force_.data() + 3 * base;
-  T* __restrict fx = a.fx.data();
-  T* __restrict fy = a.fy.data();
-  T* __restrict fz = a.fz.data();
+void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
+  // The run crosses z lines (and their ghosts) anywhere: split it into the lines' node segments.
+  const std::int64_t rel = p0 - head_;
+  std::int64_t line = rel / lz_;
+  int k = static_cast<int>(rel % lz_) - 1;
+  a.nghost = 0;
+  int m = 0;
+  std::int64_t next = 0;  // node index after the last node prepared
+  std::uint8_t* ph = a.phase.data();
+  while (m < len) {
+    if (k < 0 || k >= nz_) {
+      // A ghost: no force, and the phase of its line's end node (any valid rates would do, as
+      // its result is discarded, but this keeps a run within one phase uniform).
+      a.fx[m] = a.fy[m] = a.fz[m] = T(0);
+      ph[m] = phase_[line * nz_ + (k < 0 ? 0 : nz_ - 1)];
+      a.ghost[a.nghost++] = m;
+      ++m;
+      if (k < 0) {
+        k = 0;
+      } else {
+        k = -1;
+        ++line;
+      }
+      continue;
+    }
+    const int run = std::min(nz_ - k, len - m);
+    const std::int64_t base = line * nz_ + k;
+    // Distinct arrays (scratch and force): restrict lets the AoS split vectorise (permutes).
+    const T* __restrict F = force_.data() + 3 * base;
+    T* __restrict fx = a.fx.data() + m;
+    T* __restrict fy = a.fy.data() + m;
+    T* __restrict fz = a.fz.data() + m;
 #pragma omp simd
-  for (int k = 0; k < nz; ++k) {
-    fx[k] = F[3 * k];
-    fy[k] = F[3 * k + 1];
-    fz[k] = F[3 * k + 2];
+    for (int r = 0; r < run; ++r) {
+      fx[r] = F[3 * r];
+      fy[r] = F[3 * r + 1];
+      fz[r] = F[3 * r + 2];
+    }
+    std::copy(phase_.data() + base, phase_.data() + base + run, ph + m);
+    m += run;
+    k += run;
+    next = base + run;
   }
-  lookup_rates(phase_.data() + base, omega_plus_, omega_minus_, a.om_plus.data(),
-               a.om_minus.data(), nz);
-  // These two loops stalled on memory (a fifth of the step at N = 128): the hardware
-  // prefetchers, busy with the 19 population streams, lose these two. Fetch the next run's.
+  lookup_rates(ph, omega_plus_, omega_minus_, a.om_plus.data(), a.om_minus.data(), len);
+  // These loops stalled on memory (a fifth of the step at N = 128): the hardware prefetchers,
+  // busy with the 19 population streams, lose these two. Fetch the next run's.
 #if defined(__GNUC__)
-  if (base + 2 * std::int64_t(nz) <= n_) {
-    const char* nf = reinterpret_cast<const char*>(F + 3 * nz);
-    for (std::size_t b = 0; b < 3 * sizeof(T) * std::size_t(nz); b += 64)
-      __builtin_prefetch(nf + b);
-    const char* np = reinterpret_cast<const char*>(phase_.data() + base + nz);
-    for (int b = 0; b < nz; b += 64) __builtin_prefetch(np + b);
+  if (next + len <= n_) {
+    const char* nf = reinterpret_cast<const char*>(force_.data() + 3 * next);
+    for (std::size_t b = 0; b < 3 * sizeof(T) * std::size_t(len); b += 64) __builtin_prefetch(nf + b);
+    const char* np = reinterpret_cast<const char*>(phase_.data() + next);
+    for (int b = 0; b < len; b += 64) __builtin_prefetch(np + b);
   }
 #endif
 }
 
 template <class T>
 template <Collision C, Swap S>
-void Lattice<T>::collide_line(T* const* slot, int k_begin, int k_end, NodeArrays& a,
-                              Scratch& s) const {
-  collide_range<C, S, T>(slot, k_begin, k_end, a.fx.data(), a.fy.data(), a.fz.data(),
-                         a.om_plus.data(), a.om_minus.data(), a.usq.data());
-  reduce_stability(a, k_begin, k_end, s);
+void Lattice<T>::collide_run(T* const* slot, std::int64_t p0, std::int64_t len,
+                             Scratch& s) const {
+  NodeArrays& a = s.chunk;
+  for (std::int64_t c0 = 0; c0 < len; c0 += kChunk) {
+    const int m = static_cast<int>(std::min<std::int64_t>(kChunk, len - c0));
+    prepare_run(p0 + c0, m, a);
+    T* sl[Q];
+    for (int q = 0; q < Q; ++q) sl[q] = slot[q] + c0;
+    collide_range<C, S, T>(sl, 0, m, a.fx.data(), a.fy.data(), a.fz.data(), a.om_plus.data(),
+                           a.om_minus.data(), a.usq.data());
+    for (int g = 0; g < a.nghost; ++g) a.usq[a.ghost[g]] = T(0);
+    reduce_stability(a, 0, m, s);
+  }
 }
 
 template <class T>
@@ -397,24 +440,76 @@ void Lattice<T>::reduce_stability(const NodeArrays& a, int k_begin, int k_end,
   s.n_fast += nfast;
 }
 
+// Ghost slots of x plane i that the streaming step reads: at k = -1 the directions s with
+// cz_s = -1 (node k = 0 of line l - c_s reads slot s at its x + c_s), at k = nz those with
+// cz_s = +1. Periodic in z: the line's own slot s at the other end. Wall: node x = g - c_s
+// bounces back, receiving population opp(s) from its own slot opp(s) with the moving-wall term.
+template <class T>
+void Lattice<T>::fill_ghosts(int i) {
+  T* f = f_.data();
+  const std::int64_t n = stride_, l0 = line_of(i, 0);
+  const int ny = ny_, nz = nz_;
+#pragma GCC unroll 19
+  for (int q = 1; q < Q; ++q) {
+    if (cz[q] == 0) continue;
+    T* g = f + q * n + spos(l0) + (cz[q] < 0 ? -1 : nz);
+    if (!walls_) {
+      const T* src = f + q * n + spos(l0) + (cz[q] < 0 ? nz - 1 : 0);
+      for (int j = 0; j < ny; ++j) g[j * lz_] = src[j * lz_];
+    } else {
+      const T c = cz[q] < 0 ? corr_lo_[opp(q)] : corr_hi_[opp(q)];
+      const int is = wrap_x(i - cx[q]), off = cz[q] < 0 ? 0 : nz - 1;
+      const T* src = f + opp(q) * n + off;
+      for (int j = 0; j < ny; ++j) g[j * lz_] = src[spos(line_of(is, wrap_y(j - cy[q])))] + c;
+    }
+  }
+}
+
+// After the streaming step: what the end nodes of plane i wrote into the ghosts goes where the
+// next local step reads it, the inverse of fill_ghosts (the wall term added again, since the
+// outgoing population leaves with it removed: -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)]).
+template <class T>
+void Lattice<T>::return_ghosts(int i) {
+  T* f = f_.data();
+  const std::int64_t n = stride_, l0 = line_of(i, 0);
+  const int ny = ny_, nz = nz_;
+#pragma GCC unroll 19
+  for (int q = 1; q < Q; ++q) {
+    if (cz[q] == 0) continue;
+    const T* g = f + q * n + spos(l0) + (cz[q] < 0 ? -1 : nz);
+    if (!walls_) {
+      T* dst = f + q * n + spos(l0) + (cz[q] < 0 ? nz - 1 : 0);
+      for (int j = 0; j < ny; ++j) dst[j * lz_] = g[j * lz_];
+    } else {
+      const T c = cz[q] < 0 ? corr_lo_[opp(q)] : corr_hi_[opp(q)];
+      const int is = wrap_x(i - cx[q]), off = cz[q] < 0 ? 0 : nz - 1;
+      T* dst = f + opp(q) * n + off;
+      for (int j = 0; j < ny; ++j) dst[spos(line_of(is, wrap_y(j - cy[q])))] = g[j * lz_] + c;
+    }
+  }
+}
+
 template <class T>
 template <Collision C>
 void Lattice<T>::step_even(std::vector<Scratch>& scratch) {
   // Local step: population q of node x is read from slot q and written to slot opp(q). No node
-  // touches another's slots, so the whole lattice is one run, cut into chunks of kChunk nodes
-  // regardless of the z lines (on short lines, per-line runs spent much of their time in the
-  // vector loop's remainder: nz = 25 is 3 vectors of 8 and one node).
+  // touches another's slots, so the whole lattice is one run of positions (ghosts included),
+  // cut into chunks regardless of the z lines (on short lines, per-line runs spent much of their
+  // time in the vector loop's remainder: nz = 25 is 3 vectors of 8 and one node).
   T* f = f_.data();
-  const std::int64_t n = stride_, nn = n_;
-  const std::int64_t nchunks = (nn + kChunk - 1) / kChunk;
-  launch_with_scratch(nchunks, scratch, [&, f, n, nn](index_t c, Scratch& s) {
-    const std::int64_t base = c * kChunk;
-    const int len = static_cast<int>(std::min<std::int64_t>(kChunk, nn - base));
-    prepare_line(base, len, s.chunk);
-    T* slot[Q];
-    for (int q = 0; q < Q; ++q) slot[q] = f + q * n + base;
-    collide_line<C, Swap::Local>(slot, 0, len, s.chunk, s);
-  }, parallel_step());
+  const std::int64_t n = stride_, np = std::int64_t(nx_) * ny_ * lz_;
+  const std::int64_t nchunks = (np + kChunk - 1) / kChunk;
+#pragma omp parallel if (parallel_step())
+  {
+    Scratch& s = scratch[static_cast<std::size_t>(omp_get_thread_num())];
+#pragma omp for schedule(static)
+    for (std::int64_t c = 0; c < nchunks; ++c) {
+      const std::int64_t p0 = head_ + c * kChunk;
+      T* slot[Q];
+      for (int q = 0; q < Q; ++q) slot[q] = f + q * n + p0;
+      collide_run<C, Swap::Local>(slot, p0, std::min<std::int64_t>(kChunk, head_ + np - p0), s);
+    }
+  }
 }
 
 template <class T>
@@ -422,132 +517,55 @@ template <Collision C>
 void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
   T* f = f_.data();
   const std::int64_t n = stride_;
-  const int nz = nz_;
-  // Moving-wall terms 2 w_q rho_w (c_q . u_w) / c_s^2 with the reference density rho_w = 1.
-  T corr_lo[Q], corr_hi[Q];
-  for (int q = 0; q < Q; ++q) {
-    corr_lo[q] = T(6.0 * w[q] * (cx[q] * u_lo_[0] + cy[q] * u_lo_[1] + cz[q] * u_lo_[2]));
-    corr_hi[q] = T(6.0 * w[q] * (cx[q] * u_hi_[0] + cy[q] * u_hi_[1] + cz[q] * u_hi_[2]));
-  }
-  // The split of every line, and where each end node's slots are, depend on nz and the walls
-  // only: once per step, not once per line.
-  // Interior nodes 1 .. nvec, whole vectors only: the z neighbours are within the line.
-  const int nvec = nz >= 3 ? (nz - 2) / kVec * kVec : 0;
-  const int k0 = 1 + nvec;
-  const int nleft = nz >= 3 ? nz - 1 - k0 : 0;
-  const int ends[2] = {0, nz - 1};
-  const int nends = nz == 1 ? 1 : 2;
-  const int nbuf = nleft + nends;
-  // End node e, slot s: in the neighbour line, at dst[s] + end_off (periodic wrap in z
-  // included), or with a wall the node's own slot opp(s), at f + base + end_off.
-  std::int64_t end_off[2][Q];
-  bool end_own[2][Q];
-  T end_corr[2][Q];
-  for (int e = 0; e < nends; ++e) {
-    const int k = ends[e];
-    for (int q = 0; q < Q; ++q) {
-      const int kk = k + cz[q];
-      end_corr[e][q] = T(0);
-      end_own[e][q] = false;
-      if (kk >= 0 && kk < nz) {
-        end_off[e][q] = kk;
-      } else if (!walls_) {
-        end_off[e][q] = kk < 0 ? kk + nz : kk - nz;
-      } else {
-        end_own[e][q] = true;
-        end_off[e][q] = opp(q) * n + k;
-        end_corr[e][q] = kk < 0 ? corr_lo[opp(q)] : corr_hi[opp(q)];
-      }
-    }
-  }
-  // The buffered nodes of several lines are collided together: at nz = 25 a line leaves 9
-  // nodes for the buffer, which alone would take a run of 16 lanes (fp64) for 9 nodes. Every
-  // node's slots are touched by that node only, so deferring a line's buffered nodes past the
-  // next lines' vector runs changes nothing; each node's update is the same, so are the bits.
-  const std::int64_t nl = std::int64_t(nx_) * ny_;
-  const int ny = ny_;
-  auto flush = [&](Scratch& s) {
-    const int fill = s.rest_lines.empty() ? 0
-                                           : s.rest_lines.back().first + nbuf;
-    if (fill == 0) return;
-    // Lanes past fill hold stale (finite) values of earlier lines: collided, never written
-    // back, and left out of the stability check.
-    const int npad = (fill + kVec - 1) / kVec * kVec;
-    T* hb = s.rest_h.data();
-    NodeArrays& a = s.rest;
-    T* hslot[Q];
-    for (int q = 0; q < Q; ++q) hslot[q] = hb + q * kRest;
-    // Local kind on the buffer: population q read from row q, the post-collision one written
-    // to row opp(q), the row that holds what slot q gave; it goes back to slot q.
-    collide_range<C, Swap::Local, T>(hslot, 0, npad, a.fx.data(), a.fy.data(), a.fz.data(),
-                                     a.om_plus.data(), a.om_minus.data(), a.usq.data());
-    reduce_stability(a, 0, fill, s);
-    for (const BufferedLine& bl : s.rest_lines) {
-      for (int q = 0; q < Q; ++q) {
-        const T* row = hb + opp(q) * kRest + bl.first;
-        T* to = bl.slot[q] + k0;
-        for (int m = 0; m < nleft; ++m) to[m] = row[m];
-        for (int e = 0; e < nends; ++e) *bl.end_addr[e][q] = row[nleft + e] + end_corr[e][q];
-      }
-    }
-    s.rest_lines.clear();
-  };
-  auto line_body = [&, f, n, nz, ny](std::int64_t l, Scratch& s) {
-    const int i = static_cast<int>(l / ny);
-    const int j = static_cast<int>(l % ny);
-    const std::int64_t base = l * nz;
-    prepare_line(base, nz, s.line);
+  const int nx = nx_, ny = ny_;
+  // The sweep of x plane i reads and writes the ghosts of planes i - 1, i and i + 1 (periodic in
+  // x): the ghosts of a plane are filled before the plane before it is swept, and returned once
+  // the plane after it is, so that both passes find the plane's lines still in cache (as a
+  // separate pass over the lattice they cost a fifth of the step). A thread's first and last
+  // planes are neighbours of other threads' planes: those are filled before a barrier and
+  // returned after one.
+  auto fill_plane = [&](int i) { fill_ghosts(i); };
+  auto return_plane = [&](int i) { return_ghosts(i); };
+  auto sweep_plane = [&](int i, Scratch& s) {
+    T* slot[Q];
     // Population q arriving at x left x - c_q, where it sits in slot opp(q); after collision it
-    // goes to slot q of x + c_q. dst[q]: slot q of the neighbour line (i + cx_q, j + cy_q).
-    T* dst[Q];
-    for (int q = 0; q < Q; ++q)
-      dst[q] = f + q * n + line_index(wrap_x(i + cx[q]), wrap_y(j + cy[q]));
-    // Population q is written to slot q of x + c_q; population opp(q) arrives from the same
-    // place (x - c_opp(q) = x + c_q, slot opp(opp(q)) = q): one pointer per slot.
-    BufferedLine bl;
-    T* const* slot = bl.slot;
-    for (int q = 0; q < Q; ++q) bl.slot[q] = dst[q] + cz[q];
-    if (nvec > 0) collide_line<C, Swap::Stream>(slot, 1, 1 + nvec, s.line, s);
-    // The rest of the line through the buffer (left to the vector loop's remainder, narrower
-    // vectors and scalar, and the end nodes one by one, these up to kVec + 1 nodes cost as
-    // much as 60 others at nz = 128): the interior nodes k0 .. nz - 2 left over, then the end
-    // nodes k = 0 and nz - 1 (or the single node of nz = 1), where the z neighbour wraps
-    // around (periodic) or is a wall. Slot s carries population opp(s), which arrives from
-    // x + c_s, and receives population s, which leaves towards x + c_s. With a wall there,
-    // half-way bounce-back: both are the node's own slot opp(s) (where the local step left
-    // population opp(s) reversed), the incoming value with the moving-wall term added and the
-    // outgoing one with it removed, -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)].
-    for (int e = 0; e < nends; ++e)
+    // goes to slot q of x + c_q. Population opp(q) arrives from the same place (slot q of
+    // x + c_q): one pointer per slot, slot[q] at x + c_q for the run's first position.
+    // The lines at the y edges (their y neighbours wrap): their nodes alone, no ghosts.
+    for (int j : {0, ny - 1}) {
       for (int q = 0; q < Q; ++q)
-        bl.end_addr[e][q] = (end_own[e][q] ? f + base : dst[q]) + end_off[e][q];
-    if (!s.rest_lines.empty() && s.rest_lines.back().first + 2 * nbuf > kRest) flush(s);
-    bl.first = s.rest_lines.empty() ? 0 : s.rest_lines.back().first + nbuf;
-    T* hb = s.rest_h.data() + bl.first;
-    for (int q = 0; q < Q; ++q) {
-      T* row = hb + opp(q) * kRest;  // slot q gives population opp(q)
-      const T* from = slot[q] + k0;
-      for (int m = 0; m < nleft; ++m) row[m] = from[m];
-      for (int e = 0; e < nends; ++e) row[nleft + e] = *bl.end_addr[e][q] + end_corr[e][q];
+        slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), wrap_y(j + cy[q]))) + cz[q];
+      collide_run<C, Swap::Stream>(slot, spos(line_of(i, j)), nz_, s);
+      if (ny == 1) break;
     }
-    NodeArrays& a = s.rest;
-    for (int m = 0; m < nbuf; ++m) {
-      const int k = m < nleft ? k0 + m : ends[m - nleft];
-      a.fx[bl.first + m] = s.line.fx[k];
-      a.fy[bl.first + m] = s.line.fy[k];
-      a.fz[bl.first + m] = s.line.fz[k];
-      a.om_plus[bl.first + m] = s.line.om_plus[k];
-      a.om_minus[bl.first + m] = s.line.om_minus[k];
+    // Lines 1 .. ny - 2: one pointer offset for every position, ghosts included, from the first
+    // line's k = -1 to the last one's k = nz.
+    if (ny > 2) {
+      for (int q = 0; q < Q; ++q)
+        slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), 1 + cy[q])) - 1 + cz[q];
+      collide_run<C, Swap::Stream>(slot, spos(line_of(i, 1)) - 1, (ny - 2) * lz_, s);
     }
-    s.rest_lines.push_back(bl);
   };
-  // Each thread its contiguous range of lines (static schedule), then its last buffer.
 #pragma omp parallel if (parallel_step())
   {
     Scratch& s = scratch[static_cast<std::size_t>(omp_get_thread_num())];
-    s.rest_lines.clear();
-#pragma omp for schedule(static) nowait
-    for (std::int64_t l = 0; l < nl; ++l) line_body(l, s);
-    flush(s);
+    const int nt = omp_get_num_threads(), t = omp_get_thread_num();
+    const int first = int(std::int64_t(nx) * t / nt), last = int(std::int64_t(nx) * (t + 1) / nt) - 1;
+    if (first <= last) {
+      fill_plane(first);
+      if (last != first) fill_plane(last);
+    }
+#pragma omp barrier
+    for (int i = first; i <= last; ++i) {
+      if (i + 1 < last) fill_plane(i + 1);
+      sweep_plane(i, s);
+      if (i - 1 > first) return_plane(i - 1);
+    }
+#pragma omp barrier
+    if (first <= last) {
+      return_plane(first);
+      if (last != first) return_plane(last);
+    }
   }
 }
 
@@ -556,13 +574,7 @@ StepStatus Lattice<T>::run(std::int64_t nsteps) {
   const std::size_t nthreads = static_cast<std::size_t>(omp_get_max_threads());
   if (scratch_.size() < nthreads) {
     scratch_.resize(nthreads);
-    for (auto& s : scratch_) {
-      s.line.resize(static_cast<std::size_t>(nz_));
-      s.rest.resize(kRest);
-      s.chunk.resize(kChunk);
-      s.rest_h.assign(std::size_t(Q) * kRest + 128 / sizeof(T), T(0));  // slack as above
-      s.rest_lines.reserve(kRest);
-    }
+    for (auto& s : scratch_) s.chunk.resize(kChunk);
   }
   double max_usq = 0.0;
   for (std::int64_t step = 0; step < nsteps; ++step) {
@@ -593,14 +605,22 @@ StepStatus Lattice<T>::run(std::int64_t nsteps) {
 template <class T>
 void Lattice<T>::get_storage(double* s, bool& odd) const {
   const T* src = f_.data();
-  launch(storage_size(), [=](index_t i) { s[i] = double(src[i]); });
+  const std::int64_t n = stride_, sn = storage_stride_, nn = n_;
+  launch(sn, [=](index_t i) {
+    const std::int64_t p = i < nn ? node_pos(i) : 0;
+    for (int q = 0; q < Q; ++q) s[q * sn + i] = i < nn ? double(src[q * n + p]) : 0.0;
+  });
   odd = odd_;
 }
 
 template <class T>
 void Lattice<T>::set_storage(const double* s, bool odd) {
   T* dst = f_.data();
-  launch(storage_size(), [=](index_t i) { dst[i] = T(s[i]); });
+  const std::int64_t n = stride_, sn = storage_stride_;
+  launch(n_, [=](index_t i) {
+    const std::int64_t p = node_pos(i);
+    for (int q = 0; q < Q; ++q) dst[q * n + p] = T(s[q * sn + i]);
+  });
   odd_ = odd;
 }
 

@@ -1,15 +1,24 @@
 // D3Q19 lattice Boltzmann core: BGK/TRT collision, Guo forcing, per-node relaxation time through a
 // phase field, periodic boundaries and half-way bounce-back walls at z = -1/2 and z = nz - 1/2.
 //
-// Storage: one population array, structure of arrays (direction-major: f[q * stride + idx], the
-// stride padded against 4K aliasing), shifted
-// populations h = f - w_q, streamed in place with the AA pattern (Bailey et al. 2009):
+// Storage: one population array, structure of arrays (direction-major: slot q of the node at
+// position p is f[q * stride + p], the stride padded against 4K aliasing), shifted populations
+// h = f - w_q, streamed in place with the AA pattern (Bailey et al. 2009):
 //   even parity: every node reads its own 19 slots, collides, writes population q into slot opp(q)
 //                of the same node (so the step runs over the lattice in chunks, ignoring lines);
 //   odd parity:  every node reads population q from slot opp(q) of node x - c_q, collides, writes it
 //                into slot q of node x + c_q.
 // After an odd-parity step the layout is canonical again (slot q at x holds f_q(x)). Each node reads
 // and writes the same set of memory locations, so no second array and no write-allocate traffic.
+//
+// Each z line is stored with a ghost node at either end (k = -1 and k = nz; line length nz + 2),
+// so that the odd step runs over whole lines, and over the consecutive lines of an x plane, with
+// one pointer per direction and no end-node special case. After the local step the ghosts' slots
+// that the line's end nodes will read are filled (periodic image, or the wall's bounce-back with
+// the moving-wall term); after the streaming step what the end nodes wrote there is copied back.
+// The ghosts themselves are collided along with their runs: every slot a ghost reads or writes is
+// either a ghost slot no real node uses or a real node's slot that the copy-back overwrites, so
+// what they compute never reaches a real node (and their |u|^2 is left out of the stability check).
 #pragma once
 
 #include <cstdint>
@@ -76,41 +85,33 @@ class Lattice {
   void get_populations(double* f) const;
   void set_populations(const double* f);
   // The stored (shifted) values and the AA parity exactly as they are, for bit-identical
-  // checkpoint/restart (get_populations adds w_q back, which rounds): storage_size() doubles.
-  std::int64_t storage_size() const { return std::int64_t(d3q19::Q) * stride_; }
+  // checkpoint/restart (get_populations adds w_q back, which rounds): storage_size() doubles,
+  // value q of node idx at q * (n padded) + idx; the ghosts are not part of it (set_storage
+  // rebuilds them), so the format does not depend on the storage layout.
+  std::int64_t storage_size() const { return std::int64_t(d3q19::Q) * storage_stride_; }
   void get_storage(double* s, bool& odd) const;
+  // Elements the populations occupy in memory: ghosts and padding included.
+  std::int64_t resident_size() const { return std::int64_t(d3q19::Q) * stride_; }
   void set_storage(const double* s, bool odd);
 
  private:
-  // Per-node inputs of the kernel for a run of nodes (a z line, or the rest of one).
+  // Per-node inputs of the kernel for a run of positions (ghosts get zero force).
   struct NodeArrays {
     std::vector<T> fx, fy, fz, om_plus, om_minus, usq;
+    std::vector<std::uint8_t> phase;  // the run's phases, ghosts included
+    std::vector<int> ghost;  // offsets of the run's ghost positions
+    int nghost = 0;
     void resize(std::size_t m);
   };
-  // Odd step: a line's interior runs in whole vectors of kVec nodes; the rest (up to kVec - 1
-  // interior nodes and the two end nodes) is copied into a buffer, and the buffers of
-  // consecutive lines are collided together as one more run once it holds kRest nodes.
+  // Positions per run of either step: a multiple of the vector width, small enough that the run's
+  // six per-node input arrays stay in L1 until the collision.
   static constexpr int kVec = int(64 / sizeof(T));  // one 512-bit vector
-  static constexpr int kRest = 4 * kVec;  // buffer capacity, >= kVec + 1
-  // Where the buffered nodes of one line go back to: its slot pointers (the leftover interior
-  // nodes) and its end nodes' addresses, and where its nodes start in the buffer.
-  struct BufferedLine {
-    T* slot[19];
-    T* end_addr[2][19];
-    int first;
-  };
-  // Nodes per run of the local (even) step, which ignores the z lines: a multiple of kVec,
-  // small enough that the run's six per-node input arrays stay in L1 until the collision.
   static constexpr int kChunk = 32 * kVec;
   // One per thread, each on its own cache lines: the threads write their stability counters
-  // (and buffer bookkeeping) once per line, and adjacent scratches shared a line (false sharing,
-  // measured as a 10-50 % slower streaming step at two threads).
+  // once per run, and adjacent scratches shared a line (false sharing, measured as a 10-50 %
+  // slower streaming step at two threads).
   struct alignas(128) Scratch {
-    NodeArrays chunk;     // kChunk
-    NodeArrays line;      // nz
-    NodeArrays rest;      // kRest
-    std::vector<T> rest_h;  // Q * kRest: population q of buffered node m at q * kRest + m
-    std::vector<BufferedLine> rest_lines;  // the lines whose nodes are in the buffer
+    NodeArrays chunk;  // kChunk
     double max_usq = 0.0;
     std::int64_t n_nan = 0, n_fast = 0;
   };
@@ -119,25 +120,36 @@ class Lattice {
   // 16^3 nodes take about 40 us per step, comparable with an OpenMP fork/join.
   static constexpr std::int64_t kParallelMinNodes = 16384;
   bool parallel_step() const { return n_ >= kParallelMinNodes; }
-  std::int64_t line_index(int i, int j) const { return (std::int64_t(i) * ny_ + j) * nz_; }
+  std::int64_t line_of(int i, int j) const { return std::int64_t(i) * ny_ + j; }
+  // Node index (the force, phase and user-facing arrays: x-major, no ghosts) of (i, j, 0).
+  std::int64_t line_index(int i, int j) const { return line_of(i, j) * nz_; }
+  // Storage position of node k = 0 of line l (k = -1 and nz are its ghosts).
+  std::int64_t spos(std::int64_t l) const { return head_ + l * lz_ + 1; }
+  std::int64_t node_pos(std::int64_t idx) const { return spos(idx / nz_) + idx % nz_; }
   int wrap_x(int i) const { return i < 0 ? i + nx_ : (i >= nx_ ? i - nx_ : i); }
   int wrap_y(int j) const { return j < 0 ? j + ny_ : (j >= ny_ ? j - ny_ : j); }
   T incoming(std::int64_t idx, int q) const;  // pre-collision shifted h_q at idx
-  // Force components and relaxation rates of the nodes base .. base + len - 1 into a.
-  void prepare_line(std::int64_t base, int len, NodeArrays& a) const;
+  // Force components and relaxation rates of the storage positions p0 .. p0 + len - 1 into a.
+  void prepare_run(std::int64_t p0, int len, NodeArrays& a) const;
+  // Collides the run of positions p0 .. p0 + len - 1, slot pointers at offset 0 of the run.
   template <Collision C, Swap S>
-  void collide_line(T* const* slot, int k_begin, int k_end, NodeArrays& a, Scratch& s) const;
+  void collide_run(T* const* slot, std::int64_t p0, std::int64_t len, Scratch& s) const;
   // The stability reduction over a.usq[k_begin, k_end) into s.
   void reduce_stability(const NodeArrays& a, int k_begin, int k_end, Scratch& s) const;
+  // Ghosts of x plane i before a streaming step, and the end nodes' slots after it.
+  void fill_ghosts(int i);
+  void return_ghosts(int i);
   template <Collision C>
   void step_even(std::vector<Scratch>& scratch);
   template <Collision C>
   void step_odd(std::vector<Scratch>& scratch);
 
-
   int nx_, ny_, nz_;
   std::int64_t n_;
-  std::int64_t stride_;  // elements between the arrays of two directions (>= n_, padded)
+  std::int64_t lz_;      // a line's length in storage, nz + 2
+  std::int64_t head_;    // positions before line 0's first ghost (the ghosts' out-of-line reads)
+  std::int64_t stride_;  // elements between the arrays of two directions (padded)
+  std::int64_t storage_stride_;  // the same for get/set_storage's format: n padded, no ghosts
   Collision collision_;
   double magic_;
   std::vector<T> f_;
@@ -149,6 +161,8 @@ class Lattice {
   bool walls_ = false;
   double u_lo_[3] = {0, 0, 0};
   double u_hi_[3] = {0, 0, 0};
+  // Moving-wall terms 2 w_q rho_w (c_q . u_w) / c_s^2 with the reference density rho_w = 1.
+  T corr_lo_[19] = {}, corr_hi_[19] = {};
   bool odd_ = false;  // storage parity: true after an even-parity (local) step
   std::int64_t time_step_ = 0;
   std::vector<Scratch> scratch_;

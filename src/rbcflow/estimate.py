@@ -5,7 +5,8 @@ run that cannot fit in memory is refused before its set-up (which would allocate
 first). The memory figures are the sizes of the arrays the run allocates, computed the way the
 C++ core and the Python side allocate them (docs/configuration.md, "Cost estimate"):
 
-- resident: the D3Q19 populations (19 arrays of the padded node count, in the chosen precision),
+- resident: the D3Q19 populations (19 arrays of the padded node count, in the chosen precision:
+  every z line stored with a ghost node at each end),
   the force field (3 per node, same precision), the phase field (1 byte per node), the
   four-roll body force (3 float64 per node, kept by the solver), the membrane and solver
   (per vertex), the inside-node lists, and the interpreter with its libraries;
@@ -70,6 +71,14 @@ def padded_stride(n: int, itemsize: int) -> int:
     padded_stride_t: n padded so that it is 192 bytes beyond a multiple of a 4 KiB page)."""
     page, shift = 4096 // itemsize, 192 // itemsize
     return n + (shift - n) % page
+
+
+def storage_positions(shape: tuple[int, int, int], itemsize: int) -> int:
+    """Positions per direction array in the C++ lattice (cpp/lattice/lattice.hpp): every z line
+    with a ghost node at each end, one 64-byte vector of slack before and after, padded."""
+    nx, ny, nz = shape
+    vec = 64 // itemsize
+    return padded_stride(vec + nx * ny * (nz + 2) + vec, itemsize)
 
 
 @dataclass
@@ -164,7 +173,7 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
     nx, ny, nz = box.shape
     n = nx * ny * nz
     item = ITEMSIZE[num.precision]
-    stride = padded_stride(n, item)
+    stride = storage_positions((nx, ny, nz), item)
     f = num.mesh_frequency
     vertices = 10 * f * f + 2  # icosphere of frequency f
     load = make_load(cfg.setup, cfg.load.strength, cfg.fluid.mu_out, cfg.load.fraction)
@@ -177,7 +186,7 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
         "membrane": MEMBRANE_BYTES_PER_VERTEX * vertices + 2 * 8 * inside,
         "interpreter": BASE_BYTES,
     }
-    transients = {"a checkpoint": Q * stride * F64}
+    transients = {"a checkpoint": Q * padded_stride(n, item) * F64}
     if cfg.load.far_field == "instant" and _overrides(load, "far_field_velocity"):
         transients["the far-field switch"] = FAR_FIELD_BYTES_PER_NODE * n
     if cfg.output.fluid_output == "volume":
