@@ -158,7 +158,7 @@ def test_bit_reproducible(precision):
 
 def _reference_steps(f, force, tau, magic, collision, walls, steps):
     """Plain numpy D3Q19 update (collide everywhere, then push-stream), independent of the C++
-    AA-pattern kernel with its line splitting, buffers and SIMD paths."""
+    AA-pattern kernel with its ghost nodes, plane-by-plane pipeline and SIMD paths."""
     opp = np.array([0] + [q + 1 if q % 2 else q - 1 for q in range(1, 19)])
     c = C.astype(float)
     w = W[:, None, None, None]
@@ -207,9 +207,37 @@ def _reference_steps(f, force, tau, magic, collision, walls, steps):
         ((3, 3, 1), None),
         # 828 nodes: the local step's chunks of 256 (fp64) cut through z lines
         ((4, 9, 23), {"lower": (0.0, 0.02, 0.0), "upper": (0.01, 0.0, 0.0)}),
+        # lines of one node between two walls; a single x plane; single lines
+        ((3, 5, 1), {"lower": (0.01, 0.0, 0.0), "upper": (0.0, 0.02, 0.0)}),
+        ((1, 4, 6), {"lower": (0.0, 0.01, 0.0)}),
+        ((2, 1, 1), None),
+        ((1, 1, 3), {"upper": (0.01, 0.0, 0.0)}),
     ],
 )
 def test_step_matches_numpy_reference(collision, shape, walls):
+    _check_against_reference(collision, shape, walls)
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+@pytest.mark.parametrize(
+    "shape,walls",
+    [
+        # above kParallelMinNodes: x planes split between the threads (one, two or three each),
+        # the ghosts of a thread's first and last planes filled and returned across a barrier
+        ((7, 3, 800), {"lower": (0.01, 0.0, 0.0), "upper": (0.0, -0.01, 0.0)}),
+        ((4, 4, 1100), None),
+    ],
+)
+def test_parallel_step_matches_numpy_reference(threads, shape, walls):
+    n0 = _core.max_threads()
+    try:
+        _core.set_threads(threads)
+        _check_against_reference("trt", shape, walls)
+    finally:
+        _core.set_threads(n0)
+
+
+def _check_against_reference(collision, shape, walls):
     rng = np.random.default_rng(7)
     fl = Fluid(shape, 0.9, collision=collision, walls=walls)
     u0 = 0.01 * rng.standard_normal((*shape, 3))
