@@ -60,6 +60,8 @@ Lattice<T>::Lattice(int nx, int ny, int nz, Collision c, double magic)
       // kVec positions of slack after the last line too: a ghost's neighbour in z is one beyond.
       stride_(padded_stride_t<T>(head_ + std::int64_t(nx) * ny * lz_ + kVec)),
       storage_stride_(padded_stride_t<T>(n_)),
+      // force and phase beyond 8 MiB, four times a core's L2 cache here
+      prefetch_inputs_(n_ * (3 * std::int64_t(sizeof(T)) + 1) > (std::int64_t(8) << 20)),
       collision_(c),
       magic_(magic) {
   if (nx < 1 || ny < 1 || nz < 1) throw std::invalid_argument("lattice sizes must be >= 1");
@@ -390,10 +392,12 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
     next = base + run;
   }
   lookup_rates(ph, omega_plus_, omega_minus_, a.om_plus.data(), a.om_minus.data(), len);
-  // These loops stalled on memory (a fifth of the step at N = 128): the hardware prefetchers,
-  // busy with the 19 population streams, lose these two. Fetch the next run's.
+  // On a lattice far beyond the caches these loops stalled on memory (a fifth of the step at
+  // N = 128): the hardware prefetchers, busy with the 19 population streams, lose these two.
+  // Fetch the next run's. On the examples' cache-sized lattices the prefetches only cost
+  // (2-6 % of a step measured there), so they are left out below prefetch_inputs_'s size.
 #if defined(__GNUC__)
-  if (next + len <= n_) {
+  if (prefetch_inputs_ && next + len <= n_) {
     const char* nf = reinterpret_cast<const char*>(force_.data() + 3 * next);
     for (std::size_t b = 0; b < 3 * sizeof(T) * std::size_t(len); b += 64) __builtin_prefetch(nf + b);
     const char* np = reinterpret_cast<const char*>(phase_.data() + next);

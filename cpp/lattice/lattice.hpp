@@ -150,6 +150,7 @@ class Lattice {
   std::int64_t head_;    // positions before line 0's first ghost (the ghosts' out-of-line reads)
   std::int64_t stride_;  // elements between the arrays of two directions (padded)
   std::int64_t storage_stride_;  // the same for get/set_storage's format: n padded, no ghosts
+  bool prefetch_inputs_;  // prefetch the next run's force and phase (lattices beyond the caches)
   Collision collision_;
   double magic_;
   std::vector<T> f_;
