@@ -46,6 +46,11 @@ set_source_files_properties(${RBCFLOW_CORE_SOURCES} PROPERTIES COMPILE_OPTIONS "
 # orientation test; a fused multiply-add (contraction) breaks both, so it is compiled without.
 set_source_files_properties(cpp/geometry/inside.cpp PROPERTIES COMPILE_OPTIONS
   "-Wshadow;-ffp-contract=off")
+# The membrane's triangle and edge loops vectorise across elements (Membrane::step_forces): that
+# needs std::sqrt without its errno path and the selects of the bodies' branches computed on both
+# sides. Neither changes a result: errno is never read, and no floating-point trap is enabled.
+set_source_files_properties(cpp/membrane/membrane.cpp PROPERTIES COMPILE_OPTIONS
+  "-Wshadow;-fno-math-errno;-fno-trapping-math")
 if(RBCFLOW_NATIVE)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-march=native RBCFLOW_HAS_MARCH_NATIVE)

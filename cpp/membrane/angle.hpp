@@ -9,9 +9,11 @@
 #pragma once
 #include <cmath>
 
+#include "membrane/inline.hpp"
+
 namespace rbcflow::membrane {
 
-inline double atan2_poly(double y, double x) {
+RBCFLOW_MEMBRANE_INLINE double atan2_poly(double y, double x) {
   constexpr double kPi = 3.14159265358979323846;
   constexpr double kTanPi8 = 0.41421356237309504880;  // sqrt(2) - 1
   const double ax = std::fabs(x), ay = std::fabs(y);

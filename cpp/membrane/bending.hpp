@@ -13,26 +13,26 @@
 #include <cstdint>
 
 #include "membrane/angle.hpp"
+#include "membrane/inline.hpp"
 
 namespace rbcflow::membrane {
 
-inline void cross3(const double* u, const double* v, double* w) {
+RBCFLOW_MEMBRANE_INLINE void cross3(const double* u, const double* v, double* w) {
   w[0] = u[1] * v[2] - u[2] * v[1];
   w[1] = u[2] * v[0] - u[0] * v[2];
   w[2] = u[0] * v[1] - u[1] * v[0];
 }
-inline double dot3(const double* u, const double* v) {
+RBCFLOW_MEMBRANE_INLINE double dot3(const double* u, const double* v) {
   return u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
 }
 
 // Signed dihedral angle of edge (a, b) with opposite vertices (c, d); grad (nullable, 12 doubles,
 // order a, b, c, d) receives dtheta/dx.
-inline double dihedral_angle(const double* x, std::int32_t a, std::int32_t b, std::int32_t c,
-                             std::int32_t d, double* grad) {
-  const double* xa = x + 3 * a;
-  const double* xb = x + 3 * b;
-  const double* xc = x + 3 * c;
-  const double* xd = x + 3 * d;
+// The body works on the four vertices' coordinates (the SIMD path of Membrane::step_forces
+// stages them per block of edges).
+RBCFLOW_MEMBRANE_INLINE double dihedral_angle_at(const double* xa, const double* xb,
+                                                 const double* xc, const double* xd,
+                                                 double* grad) {
   double ab[3], ac[3], ad[3], bd[3];
   for (int k = 0; k < 3; ++k) {
     ab[k] = xb[k] - xa[k];
@@ -49,11 +49,13 @@ inline double dihedral_angle(const double* x, std::int32_t a, std::int32_t b, st
   // atan2 is scale-free, so the unnormalised normals do.
   const double theta = atan2_poly(dot3(m, ab) / len, dot3(N1, N2));
   if (grad) {
-    const double e[3] = {ab[0] / len, ab[1] / len, ab[2] / len};
+    // One division per factor, not per component (divisions dominate the vectorised edge loop).
+    const double inv_len = 1.0 / len, inv_n1 = 1.0 / n1n1, inv_n2 = 1.0 / n2n2;
+    const double e[3] = {ab[0] * inv_len, ab[1] * inv_len, ab[2] * inv_len};
     const double ca = dot3(ac, e), da = dot3(ad, e);  // feet of c and d measured from a
     const double cb = len - ca, db = len - da;        // (b - c).e, (b - d).e
     for (int k = 0; k < 3; ++k) {
-      const double u1 = N1[k] / n1n1, u2 = N2[k] / n2n2;
+      const double u1 = N1[k] * inv_n1, u2 = N2[k] * inv_n2;
       grad[0 + k] = cb * u1 + db * u2;
       grad[3 + k] = ca * u1 + da * u2;
       grad[6 + k] = -len * u1;
@@ -63,16 +65,30 @@ inline double dihedral_angle(const double* x, std::int32_t a, std::int32_t b, st
   return theta;
 }
 
-// Kernel body for one edge: forces on (a, b, c, d) into f12, returns the edge's energy.
-inline double bending_edge(const double* x, const std::int32_t* edge, const std::int32_t* opp,
-                           double theta0, double kB, double* f12, double* theta_out) {
+inline double dihedral_angle(const double* x, std::int32_t a, std::int32_t b, std::int32_t c,
+                             std::int32_t d, double* grad) {
+  return dihedral_angle_at(x + 3 * a, x + 3 * b, x + 3 * c, x + 3 * d, grad);
+}
+
+// Kernel body for one edge: forces on (a, b, c, d) into f12 from their coordinates, returns the
+// edge's energy.
+RBCFLOW_MEMBRANE_INLINE double bending_edge_at(const double* xa, const double* xb,
+                                               const double* xc, const double* xd,
+                                               double theta0, double kB, double* f12,
+                                               double* theta_out) {
   double g[12];
-  const double theta = dihedral_angle(x, edge[0], edge[1], opp[0], opp[1], g);
+  const double theta = dihedral_angle_at(xa, xb, xc, xd, g);
   const double dth = theta - theta0;
   const double coef = -std::sqrt(3.0) * kB * dth;  // -dW/dtheta
   for (int k = 0; k < 12; ++k) f12[k] = coef * g[k];
   if (theta_out) *theta_out = theta;
   return 0.5 * std::sqrt(3.0) * kB * dth * dth;
+}
+
+inline double bending_edge(const double* x, const std::int32_t* edge, const std::int32_t* opp,
+                           double theta0, double kB, double* f12, double* theta_out) {
+  return bending_edge_at(x + 3 * edge[0], x + 3 * edge[1], x + 3 * opp[0], x + 3 * opp[1],
+                         theta0, kB, f12, theta_out);
 }
 
 }  // namespace rbcflow::membrane

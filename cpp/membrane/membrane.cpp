@@ -1,5 +1,6 @@
 #include "membrane/membrane.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "common/launch.hpp"
@@ -89,6 +90,120 @@ void Membrane::gather(const std::vector<double>& tri_buf, const std::vector<doub
   launch(nv_, [=](index_t v) { gather_vertex(v, tb, vts, vtl, eb, ves, vel, nullptr, add, f); });
 }
 
+namespace {
+// Elements per SIMD block of step_forces: the block's staged inputs and outputs (up to 44
+// doubles per element) stay in L1.
+constexpr int kBlock = 64;
+using Lanes = double[kBlock];
+
+// Staging copies between the elements' gathered data and a block's lanes: scalar on purpose
+// (vectorised, the gathered loads are gather instructions, microcoded on this machine).
+#if defined(__GNUC__) && !defined(__clang__)
+#define RBCFLOW_SCALAR __attribute__((optimize("no-tree-vectorize")))
+#else
+#define RBCFLOW_SCALAR
+#endif
+
+RBCFLOW_SCALAR void stage_triangles(std::int64_t b0, int m, const std::int32_t* tri,
+                                    const double* x, const TriangleRef* ref, const double* st,
+                                    bool viscous, Lanes* X, Lanes* R, Lanes* V) {
+  for (int l = 0; l < m; ++l) {
+    const std::int32_t* tv = tri + 3 * (b0 + l);
+    for (int corner = 0; corner < 3; ++corner)
+      for (int c = 0; c < 3; ++c) X[3 * corner + c][l] = x[3 * tv[corner] + c];
+    const TriangleRef& r = ref[b0 + l];
+    R[0][l] = r.inv00;
+    R[1][l] = r.inv01;
+    R[2][l] = r.inv11;
+    R[3][l] = r.area0;
+    if (viscous)
+      for (int k = 0; k < kViscousState; ++k) V[k][l] = st[kViscousState * (b0 + l) + k];
+  }
+}
+
+RBCFLOW_SCALAR void unstage(std::int64_t b0, int m, int per, const Lanes* F, double* out) {
+  for (int l = 0; l < m; ++l)
+    for (int k = 0; k < per; ++k) out[per * (b0 + l) + k] = F[k][l];
+}
+
+RBCFLOW_SCALAR void stage_edges(std::int64_t b0, int m, const std::int32_t* ed,
+                                const std::int32_t* op, const double* x, const double* th0,
+                                Lanes* X, double* T0) {
+  for (int l = 0; l < m; ++l) {
+    const std::int64_t e = b0 + l;
+    const std::int32_t v4[4] = {ed[2 * e], ed[2 * e + 1], op[2 * e], op[2 * e + 1]};
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 3; ++c) X[3 * a + c][l] = x[3 * v4[a] + c];
+    T0[l] = th0[e];
+  }
+}
+
+// The triangle body (skalak_triangle + sls_triangle of the scalar path, with the elastic and
+// viscous stresses summed) over the block's lanes. Plain loop, no omp simd: GCC 12's simd
+// lowering turns the body's small local arrays into per-lane arrays indexed by a loop
+// variable, which it then refuses as scatters; the auto-vectoriser scalarises them first.
+// The flags are template parameters so that no select on a loop-invariant flag is left.
+template <bool Viscous, int Neo, int MuS, int MuD>
+void triangle_lanes(int m, const Lanes* __restrict X, const Lanes* __restrict R,
+                    Lanes* __restrict V, Lanes* __restrict F, const SkalakCoeffs& sk_in,
+                    const ViscousCoeffs& vc_in, double dt) {
+  const SkalakCoeffs sk = sk_in;  // locals: loads the stores cannot alias
+  const ViscousCoeffs vc = vc_in;
+  for (int l = 0; l < m; ++l) {
+    const double inv00 = R[0][l], inv01 = R[1][l], inv11 = R[2][l], area0 = R[3][l];
+    double f0[3], f1[3], g[3], S[3], f9[9];
+    for (int c = 0; c < 3; ++c) {  // deformation_gradient on the staged coordinates
+      const double u1 = X[3 + c][l] - X[c][l];
+      const double u2 = X[6 + c][l] - X[c][l];
+      f0[c] = u1 * inv00;
+      f1[c] = u1 * inv01 + u2 * inv11;
+    }
+    cauchy_green(f0, f1, g);
+    skalak_stress<Neo>(g, area0, sk, S, nullptr);
+    if constexpr (Viscous) {
+      double sv[kViscousState];
+      for (int k = 0; k < kViscousState; ++k) sv[k] = V[k][l];
+      sls_stress_step<MuS, MuD>(g, area0, vc, dt, sv, S);
+      for (int k = 0; k < kViscousState; ++k) V[k][l] = sv[k];
+    }
+    forces_from_dWdG(f0, f1, S, inv00, inv01, inv11, f9);
+    for (int k = 0; k < 9; ++k) F[k][l] = f9[k];
+  }
+}
+
+using TriangleLanes = void (*)(int, const Lanes*, const Lanes*, Lanes*, Lanes*,
+                               const SkalakCoeffs&, const ViscousCoeffs&, double);
+TriangleLanes triangle_lanes_for(bool viscous, bool neo, bool mu_s, bool mu_d) {
+  if (!viscous) return neo ? triangle_lanes<false, 1, 0, 0> : triangle_lanes<false, 0, 0, 0>;
+  const int key = 4 * neo + 2 * mu_s + mu_d;
+  switch (key) {
+    case 0: return triangle_lanes<true, 0, 0, 0>;
+    case 1: return triangle_lanes<true, 0, 0, 1>;
+    case 2: return triangle_lanes<true, 0, 1, 0>;
+    case 3: return triangle_lanes<true, 0, 1, 1>;
+    case 4: return triangle_lanes<true, 1, 0, 0>;
+    case 5: return triangle_lanes<true, 1, 0, 1>;
+    case 6: return triangle_lanes<true, 1, 1, 0>;
+    default: return triangle_lanes<true, 1, 1, 1>;
+  }
+}
+
+void edge_lanes(int m, const Lanes* __restrict X, const double* __restrict T0,
+                Lanes* __restrict F, double kB) {
+  for (int l = 0; l < m; ++l) {
+    double xa[3], xb[3], xc[3], xd[3], f12[12];
+    for (int c = 0; c < 3; ++c) {
+      xa[c] = X[c][l];
+      xb[c] = X[3 + c][l];
+      xc[c] = X[6 + c][l];
+      xd[c] = X[9 + c][l];
+    }
+    bending_edge_at(xa, xb, xc, xd, T0[l], kB, f12, nullptr);
+    for (int k = 0; k < 12; ++k) F[k][l] = f12[k];
+  }
+}
+}  // namespace
+
 void Membrane::step_forces(const double* x, double dt, const double* f_add, double* f) {
   const std::int32_t* tri = tri_.data();
   const TriangleRef* ref = ref_.data();
@@ -107,19 +222,30 @@ void Membrane::step_forces(const double* x, double dt, const double* f_add, doub
   const std::int64_t* ves = ve_start_.data();
   const std::int64_t* vel = ve_slot_.data();
   const std::int64_t nt = nt_, ne = ne_, nv = nv_;
+  const TriangleLanes lanes = triangle_lanes_for(viscous, sk.neo_hookean, vc.mu_s > 0.0, vc.mu_d > 0.0);
+  // The triangle and edge bodies are scalar code of about a hundred flops on gathered vertices:
+  // each thread stages a block of elements' inputs in structure-of-arrays form, runs the bodies
+  // over the block as one SIMD loop, and copies the results back to the element buffers.
   parallel_region([&] {
-    team_for_nowait(nt, [&](index_t t) {
-      double f0[3], f1[3], g[3], S[3];
-      const std::int32_t* tv = tri + 3 * t;
-      deformation_gradient(x, tv[0], tv[1], tv[2], ref[t], f0, f1);
-      cauchy_green(f0, f1, g);
-      skalak_stress(g, ref[t], sk, S, nullptr);
-      if (viscous) sls_stress_step(g, ref[t], vc, dt, st + kViscousState * t, S);
-      forces_from_dWdG(f0, f1, S, ref[t], tb + 9 * t);
-    });
-    team_for(ne, [&](index_t e) {
-      bending_edge(x, ed + 2 * e, op + 2 * e, th0[e], kB, eb + 12 * e, nullptr);
-    });
+    const std::int64_t nth = team_size(), th = thread_num();
+    alignas(64) Lanes X[12], R[4], V[kViscousState], F[12];
+    alignas(64) double T0[kBlock];
+    const std::int64_t t_begin = nt * th / nth, t_end = nt * (th + 1) / nth;
+    for (std::int64_t b0 = t_begin; b0 < t_end; b0 += kBlock) {
+      const int m = static_cast<int>(std::min<std::int64_t>(kBlock, t_end - b0));
+      stage_triangles(b0, m, tri, x, ref, st, viscous, X, R, V);
+      lanes(m, X, R, V, F, sk, vc, dt);
+      if (viscous) unstage(b0, m, kViscousState, V, st);
+      unstage(b0, m, 9, F, tb);
+    }
+    const std::int64_t e_begin = ne * th / nth, e_end = ne * (th + 1) / nth;
+    for (std::int64_t b0 = e_begin; b0 < e_end; b0 += kBlock) {
+      const int m = static_cast<int>(std::min<std::int64_t>(kBlock, e_end - b0));
+      stage_edges(b0, m, ed, op, x, th0, X, T0);
+      edge_lanes(m, X, T0, F, kB);
+      unstage(b0, m, 12, F, eb);
+    }
+#pragma omp barrier
     team_for(nv, [&](index_t v) { gather_vertex(v, tb, vts, vtl, eb, ves, vel, f_add, false, f); });
   });
 }

@@ -39,7 +39,8 @@ class Membrane {
   // + f_add (nullable: the external load), written into f. The same physics as elastic_forces
   // then viscous_forces_step, in one triangle pass, one edge pass and one gather, in one
   // parallel region. The triangle's elastic and viscous dW/dG are summed before the vertex
-  // forces, so the bits differ from the two-call path at rounding level.
+  // forces, so the bits differ from the two-call path at rounding level. The triangle and edge
+  // passes run as SIMD loops over blocks of elements staged in structure-of-arrays form.
   void step_forces(const double* x, double dt, const double* f_add, double* f);
 
   // viscous state for checkpoints: per triangle [E_prev(3: xx,xy,yy), T_dev(3), p] -> 7 doubles

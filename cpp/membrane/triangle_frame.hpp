@@ -9,6 +9,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "membrane/inline.hpp"
+
 namespace rbcflow::membrane {
 
 struct TriangleRef {
@@ -47,7 +49,7 @@ inline void deformation_gradient(const double* x, std::int32_t i0, std::int32_t 
 }
 
 // Right Cauchy-Green G = F^T F as (g00, g01, g11).
-inline void cauchy_green(const double* f0, const double* f1, double* g) {
+RBCFLOW_MEMBRANE_INLINE void cauchy_green(const double* f0, const double* f1, double* g) {
   g[0] = f0[0] * f0[0] + f0[1] * f0[1] + f0[2] * f0[2];
   g[1] = f0[0] * f1[0] + f0[1] * f1[1] + f0[2] * f1[2];
   g[2] = f1[0] * f1[0] + f1[1] * f1[1] + f1[2] * f1[2];
@@ -55,13 +57,15 @@ inline void cauchy_green(const double* f0, const double* f1, double* g) {
 
 // Vertex forces -dW/dx_k (9 doubles, vertex-major) from the symmetric 2x2 tensor S = dW/dG
 // (s00, s01, s11), i.e. P = dW/dF = 2 F S. For the viscous virtual work, S = A0 tau_v / 2.
-inline void forces_from_dWdG(const double* f0, const double* f1, const double* S,
-                             const TriangleRef& r, double* f9) {
+// The reference frame's Dm^-1 entries come as scalars (see skalak_stress).
+RBCFLOW_MEMBRANE_INLINE void forces_from_dWdG(const double* f0, const double* f1, const double* S,
+                                              double inv00, double inv01, double inv11,
+                                              double* f9) {
   for (int c = 0; c < 3; ++c) {
     const double P0 = 2.0 * (f0[c] * S[0] + f1[c] * S[1]);
     const double P1 = 2.0 * (f0[c] * S[1] + f1[c] * S[2]);
-    const double g1 = P0 * r.inv00 + P1 * r.inv01;  // dW/d(x1 - x0)
-    const double g2 = P1 * r.inv11;                 // dW/d(x2 - x0)
+    const double g1 = P0 * inv00 + P1 * inv01;  // dW/d(x1 - x0)
+    const double g2 = P1 * inv11;               // dW/d(x2 - x0)
     f9[0 + c] = g1 + g2;
     f9[3 + c] = -g1;
     f9[6 + c] = -g2;
