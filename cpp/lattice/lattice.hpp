@@ -13,9 +13,10 @@
 //
 // Each z line is stored with a ghost node at either end (k = -1 and k = nz; line length nz + 2),
 // so that the odd step runs over whole lines, and over the consecutive lines of an x plane, with
-// one pointer per direction and no end-node special case. After the local step the ghosts' slots
-// that the line's end nodes will read are filled (periodic image, or the wall's bounce-back with
-// the moving-wall term); after the streaming step what the end nodes wrote there is copied back.
+// one pointer per direction and no end-node special case. Within the streaming step, plane by
+// plane just ahead of the sweep, the ghosts' slots that the end nodes will read are filled
+// (periodic image, or the wall's bounce-back with the moving-wall term), and just behind it what
+// the end nodes wrote there is copied back; between the steps the ghosts hold nothing of use.
 // The ghosts themselves are collided along with their runs: every slot a ghost reads or writes is
 // either a ghost slot no real node uses or a real node's slot that the copy-back overwrites, so
 // what they compute never reaches a real node (and their |u|^2 is left out of the stability check).
