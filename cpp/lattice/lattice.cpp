@@ -448,47 +448,41 @@ void Lattice<T>::reduce_stability(const NodeArrays& a, int k_begin, int k_end,
 // cz_s = -1 (node k = 0 of line l - c_s reads slot s at its x + c_s), at k = nz those with
 // cz_s = +1. Periodic in z: the line's own slot s at the other end. Wall: node x = g - c_s
 // bounces back, receiving population opp(s) from its own slot opp(s) with the moving-wall term.
+// Fill: those values into the ghosts, before the plane's sweep. Otherwise the inverse, after it:
+// what the end nodes wrote into the ghosts goes where the next local step reads it (the wall
+// term added again, since the outgoing population leaves with it removed:
+// -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)]).
 template <class T>
-void Lattice<T>::fill_ghosts(int i) {
+template <bool Fill>
+void Lattice<T>::exchange_ghosts(int i) {
   T* f = f_.data();
-  const std::int64_t n = stride_, l0 = line_of(i, 0);
+  const std::int64_t n = stride_, p0 = spos(line_of(i, 0));
   const int ny = ny_, nz = nz_;
 #pragma GCC unroll 19
   for (int q = 1; q < Q; ++q) {
     if (cz[q] == 0) continue;
-    T* g = f + q * n + spos(l0) + (cz[q] < 0 ? -1 : nz);
+    T* g = f + q * n + p0 + (cz[q] < 0 ? -1 : nz);
     if (!walls_) {
-      const T* src = f + q * n + spos(l0) + (cz[q] < 0 ? nz - 1 : 0);
-      for (int j = 0; j < ny; ++j) g[j * lz_] = src[j * lz_];
+      T* x = f + q * n + p0 + (cz[q] < 0 ? nz - 1 : 0);
+      for (int j = 0; j < ny; ++j) {
+        if constexpr (Fill) {
+          g[j * lz_] = x[j * lz_];
+        } else {
+          x[j * lz_] = g[j * lz_];
+        }
+      }
     } else {
       const T c = cz[q] < 0 ? corr_lo_[opp(q)] : corr_hi_[opp(q)];
       const int is = wrap_x(i - cx[q]), off = cz[q] < 0 ? 0 : nz - 1;
-      const T* src = f + opp(q) * n + off;
-      for (int j = 0; j < ny; ++j) g[j * lz_] = src[spos(line_of(is, wrap_y(j - cy[q])))] + c;
-    }
-  }
-}
-
-// After the streaming step: what the end nodes of plane i wrote into the ghosts goes where the
-// next local step reads it, the inverse of fill_ghosts (the wall term added again, since the
-// outgoing population leaves with it removed: -2 w_s (c_s . u_w) / c_s^2 = +corr[opp(s)]).
-template <class T>
-void Lattice<T>::return_ghosts(int i) {
-  T* f = f_.data();
-  const std::int64_t n = stride_, l0 = line_of(i, 0);
-  const int ny = ny_, nz = nz_;
-#pragma GCC unroll 19
-  for (int q = 1; q < Q; ++q) {
-    if (cz[q] == 0) continue;
-    const T* g = f + q * n + spos(l0) + (cz[q] < 0 ? -1 : nz);
-    if (!walls_) {
-      T* dst = f + q * n + spos(l0) + (cz[q] < 0 ? nz - 1 : 0);
-      for (int j = 0; j < ny; ++j) dst[j * lz_] = g[j * lz_];
-    } else {
-      const T c = cz[q] < 0 ? corr_lo_[opp(q)] : corr_hi_[opp(q)];
-      const int is = wrap_x(i - cx[q]), off = cz[q] < 0 ? 0 : nz - 1;
-      T* dst = f + opp(q) * n + off;
-      for (int j = 0; j < ny; ++j) dst[spos(line_of(is, wrap_y(j - cy[q])))] = g[j * lz_] + c;
+      T* x = f + opp(q) * n + off;
+      for (int j = 0; j < ny; ++j) {
+        const std::int64_t p = spos(line_of(is, wrap_y(j - cy[q])));
+        if constexpr (Fill) {
+          g[j * lz_] = x[p] + c;
+        } else {
+          x[p] = g[j * lz_] + c;
+        }
+      }
     }
   }
 }
@@ -528,8 +522,8 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
   // separate pass over the lattice they cost a fifth of the step). A thread's first and last
   // planes are neighbours of other threads' planes: those are filled before a barrier and
   // returned after one.
-  auto fill_plane = [&](int i) { fill_ghosts(i); };
-  auto return_plane = [&](int i) { return_ghosts(i); };
+  auto fill_plane = [&](int i) { exchange_ghosts<true>(i); };
+  auto return_plane = [&](int i) { exchange_ghosts<false>(i); };
   auto sweep_plane = [&](int i, Scratch& s) {
     T* slot[Q];
     // Population q arriving at x left x - c_q, where it sits in slot opp(q); after collision it

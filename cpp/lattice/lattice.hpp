@@ -137,9 +137,9 @@ class Lattice {
   void collide_run(T* const* slot, std::int64_t p0, std::int64_t len, Scratch& s) const;
   // The stability reduction over a.usq[k_begin, k_end) into s.
   void reduce_stability(const NodeArrays& a, int k_begin, int k_end, Scratch& s) const;
-  // Ghosts of x plane i before a streaming step, and the end nodes' slots after it.
-  void fill_ghosts(int i);
-  void return_ghosts(int i);
+  // Ghosts of x plane i before a streaming step (Fill), and the end nodes' slots after it.
+  template <bool Fill>
+  void exchange_ghosts(int i);
   template <Collision C>
   void step_even(std::vector<Scratch>& scratch);
   template <Collision C>
