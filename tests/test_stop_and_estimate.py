@@ -455,9 +455,13 @@ def test_summary_and_marker_carry_the_estimate(tmp_path: Path) -> None:
     res = _rbcflow("run", "--no-progress", "--out", str(out), *TINY)
     assert res.returncode == 0, res.stderr
     assert "rbcflow: lattice 36 x 15 x 15" in res.stdout
-    assert "steps (estimate)" in res.stdout and "wall time (estimate" in res.stdout
+    assert "steps (estimate)" in res.stdout
     s = json.loads((out / "summary.json").read_text())
     est = s["estimate"]
+    # The wall-time line comes once ESTIMATE_WALL_S of stepping has been timed; a run that is
+    # over sooner (this one takes about a second) records its whole stepping instead, silently.
+    timed_during_run = est["wall"]["timed_steps"] < s["steps"]
+    assert ("wall time (estimate" in res.stdout) == timed_during_run
     assert est["shape"] == s["lattice"]["shape"] == [36, 15, 15]
     assert est["nodes"] == 36 * 15 * 15
     # both phases of this run end at their time limits: expected = max = the real count
