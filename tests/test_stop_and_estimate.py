@@ -474,3 +474,30 @@ def test_summary_and_marker_carry_the_estimate(tmp_path: Path) -> None:
     assert est["memory_mib"]["total"] < est["machine_memory_mib"]
     marker = json.loads((out / "rbcflow-run.json").read_text())
     assert marker["estimate"]["wall"] == w
+
+
+@pytest.mark.parametrize("timed_during_run", [True, False])
+def test_marker_estimate_matches_summary_either_way(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    timed_during_run: bool,
+) -> None:
+    """Both ways the wall time gets timed (within the run, or over the whole of a run shorter
+    than the timing window) end with the same estimate in the marker and in the summary: the
+    window is forced open or shut here, so the test does not depend on this machine's speed."""
+    from rbcflow import cli, runner
+
+    window = 0.0 if timed_during_run else 1e9
+    monkeypatch.setattr(runner, "ESTIMATE_WALL_S", window)
+    monkeypatch.setattr(runner, "ESTIMATE_MAX_S", max(window, 1e-9) * 10)
+    out = tmp_path / "run"
+    assert cli.main(["run", "--no-progress", "--out", str(out), *TINY]) == 0
+    printed = capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    w = s["estimate"]["wall"]
+    assert (w["timed_steps"] < s["steps"]) == timed_during_run
+    assert ("wall time (estimate" in printed) == timed_during_run
+    marker = json.loads((out / "rbcflow-run.json").read_text())
+    assert marker["status"] == "completed"
+    assert marker["estimate"] == s["estimate"]

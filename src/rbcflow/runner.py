@@ -425,7 +425,7 @@ class Runner:
 
     def _timed(self, steps: int, t0: float) -> None:
         """The wall-time estimate, once enough of this run's own steps were timed: at least
-        ESTIMATE_STEPS steps and ESTIMATE_WALL_S seconds, or ESTIMATE_MAX_WALL_S whatever the
+        ESTIMATE_STEPS steps and ESTIMATE_WALL_S seconds, or ESTIMATE_MAX_S whatever the
         step count (a huge lattice). Samples, snapshots and flushes are in the timed wall."""
         wall = time.perf_counter() - t0
         enough = (steps >= ESTIMATE_STEPS and wall >= ESTIMATE_WALL_S) or wall >= ESTIMATE_MAX_S
@@ -581,7 +581,9 @@ class Runner:
         )
         atomic_write_json(self.path / "summary.json", summary)
         self._checkpoint(protocol)
-        self.rundir.set_status("completed", wall_time_s=wall)
+        # the marker's estimate is the summary's: a run shorter than the timing window set its
+        # wall-time figure only at the end
+        self.rundir.set_status("completed", wall_time_s=wall, estimate=self.estimate.to_dict())
         return summary
 
 
