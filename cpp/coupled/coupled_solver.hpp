@@ -286,10 +286,11 @@ class CoupledSolver {
 
   // Builds this step's block (cur_) and spreads the vertex forces into it, in one parallel
   // region: each vertex's kernel weights and first support node (a loop over the vertices),
-  // the bounding box (a min/max over the threads' partial boxes), then per x slab of the block
-  // its rows' z ranges and its share of the spreading, then the block added to the force field.
-  // Every result is independent of the thread count: the weights are per vertex, the ranges and
-  // the box are minima and maxima, and each slab adds its vertices in index order. Returns false
+  // the bounding box (a min/max over the threads' partial boxes), then per fixed vertex range
+  // its rows' z ranges and its vertices spread in index order into its own copy of the block,
+  // then the copies summed in range order and added to the force field, row by row. Every
+  // result is independent of the thread count: the weights are per vertex, the ranges and the
+  // box are minima and maxima, and the sums run in a fixed order. Returns false
   // (and spreads nothing) when the block would be larger than the box: the caller goes direct.
   bool build_and_spread(T* force, const std::uint8_t* phase, bool restore) {
     switch (kernel_) {
@@ -311,7 +312,6 @@ class CoupledSolver {
     box_.assign(static_cast<std::size_t>(6 * nth), 0);
     blk.first.resize(static_cast<std::size_t>(3 * nv_));
     blk.weights.resize(static_cast<std::size_t>(12 * nv_));
-    std::int64_t parts = 1;
     parallel_region([&] {
       // Kernel weights and first support nodes (absolute) of this step, for the spreading now
       // and the interpolation after the LBM step: the positions do not move in between.
@@ -358,24 +358,31 @@ class CoupledSolver {
           const std::size_t rows = static_cast<std::size_t>(blk.b[0] * blk.b[1]);
           blk.row_lo.resize(rows);
           blk.row_hi.resize(rows);
-          fblock_.resize(static_cast<std::size_t>(3 * blk.nb));
-          parts = std::min<std::int64_t>(team, blk.b[0]);
+          // new entries are zero, and so are the old ones (see below)
+          fparts_.resize(static_cast<std::size_t>(kSpreadParts * 3 * blk.nb));
+          rparts_.resize(static_cast<std::size_t>(kSpreadParts * 2) * rows);
         }
       }  // implicit barrier: every thread sees the block's shape
       if (!blk.valid) return;
       if (restore)
         team_for_nowait(prev_.b[0] * prev_.b[1],
                         [&](index_t row) { restore_row(prev_, row, force, phase); });
-      const std::int64_t plane = blk.b[1] * blk.b[2];
-      team_for(parts, [&](index_t p) {
-        const std::int64_t x_lo = p * blk.b[0] / parts, x_hi = (p + 1) * blk.b[0] / parts;
-        std::fill(blk.row_lo.begin() + x_lo * blk.b[1], blk.row_lo.begin() + x_hi * blk.b[1],
-                  std::int32_t(blk.b[2]));
-        std::fill(blk.row_hi.begin() + x_lo * blk.b[1], blk.row_hi.begin() + x_hi * blk.b[1], -1);
-        std::fill(fblock_.begin() + 3 * x_lo * plane, fblock_.begin() + 3 * x_hi * plane, 0.0);
-        for (std::int64_t v = 0; v < nv_; ++v) {
+      // Each of kSpreadParts fixed vertex ranges spreads into its own copy of the block: a
+      // thread reads only the forces and weights of the vertices it computed (data the other
+      // cores hold costs more here than the arithmetic), and the copies are summed in range
+      // order, so the bits do not depend on the thread count. The copies are all zero between
+      // steps: the sum zeroes what it read, which is every entry a range wrote.
+      const std::int64_t rows = blk.b[0] * blk.b[1];
+      const std::int64_t stride = 3 * blk.nb;
+      team_for(kSpreadParts, [&](index_t p) {
+        double* fb = &fparts_[static_cast<std::size_t>(p * stride)];
+        std::int32_t* rlo = &rparts_[static_cast<std::size_t>(2 * p * rows)];
+        std::int32_t* rhi = rlo + rows;
+        std::fill(rlo, rlo + rows, std::int32_t(blk.b[2]));
+        std::fill(rhi, rhi + rows, -1);
+        const std::int64_t v0 = nv_ * p / kSpreadParts, v1 = nv_ * (p + 1) / kSpreadParts;
+        for (std::int64_t v = v0; v < v1; ++v) {
           const std::int64_t fi = blk.first[3 * v] - blk.lo[0];
-          if (fi >= x_hi || fi + W <= x_lo) continue;
           const std::int64_t fj = blk.first[3 * v + 1] - blk.lo[1];
           const std::int64_t fk = blk.first[3 * v + 2] - blk.lo[2];
           const double* wx = &blk.weights[12 * v];
@@ -388,29 +395,39 @@ class CoupledSolver {
               wzr[3 * c + d] = wz[c];
               Fr[3 * c + d] = f_[3 * v + d];
             }
-          const int a0 = static_cast<int>(std::max<std::int64_t>(0, x_lo - fi));
-          const int a1 = static_cast<int>(std::min<std::int64_t>(W, x_hi - fi));
           const std::int32_t z_lo = static_cast<std::int32_t>(fk);
           const std::int32_t z_hi = z_lo + W - 1;
-          for (int a = a0; a < a1; ++a) {
+          for (int a = 0; a < W; ++a) {
             for (int bb = 0; bb < W; ++bb) {
               const std::size_t r = static_cast<std::size_t>((fi + a) * blk.b[1] + fj + bb);
-              blk.row_lo[r] = std::min(blk.row_lo[r], z_lo);
-              blk.row_hi[r] = std::max(blk.row_hi[r], z_hi);
+              rlo[r] = std::min(rlo[r], z_lo);
+              rhi[r] = std::max(rhi[r], z_hi);
               const double wxy = wx[a] * wy[bb];
-              double* row = &fblock_[3 * (r * blk.b[2] + fk)];
+              double* row = fb + 3 * (r * blk.b[2] + fk);
 #pragma omp simd
               for (int m = 0; m < 3 * W; ++m) row[m] += (wxy * wzr[m]) * Fr[m];
             }
           }
         }
       });
-      team_for(blk.b[0] * blk.b[1], [&](index_t row) {
+      team_for(rows, [&](index_t row) {
+        std::int32_t lo = std::int32_t(blk.b[2]), hi = -1;
+        for (int p = 0; p < kSpreadParts; ++p) {
+          lo = std::min(lo, rparts_[static_cast<std::size_t>(2 * p * rows + row)]);
+          hi = std::max(hi, rparts_[static_cast<std::size_t>((2 * p + 1) * rows + row)]);
+        }
+        blk.row_lo[static_cast<std::size_t>(row)] = lo;
+        blk.row_hi[static_cast<std::size_t>(row)] = hi;
         visit_row(blk, row, [&](std::int64_t m, std::int64_t idx, std::int64_t len) {
           T* f = force + 3 * idx;
-          const double* fb = &fblock_[3 * m];
+          double* fb = &fparts_[static_cast<std::size_t>(3 * m)];
 #pragma omp simd
-          for (std::int64_t q = 0; q < 3 * len; ++q) f[q] = T(double(f[q]) + fb[q]);
+          for (std::int64_t q = 0; q < 3 * len; ++q) {
+            double sum = fb[q];
+            for (int p = 1; p < kSpreadParts; ++p) sum += fb[q + p * stride];
+            f[q] = T(double(f[q]) + sum);
+            for (int p = 0; p < kSpreadParts; ++p) fb[q + p * stride] = 0.0;
+          }
         });
       });
     });
@@ -549,7 +566,14 @@ class CoupledSolver {
   std::vector<double> x_, x_spread_, f_, f_ext_, u_;
   std::vector<double> body_;
   Block cur_, prev_;             // this step's and the previous step's support blocks
-  std::vector<double> fblock_;   // spread forces on cur_
+  // The spreading's vertex ranges: a fixed count, so that the bits do not depend on the thread
+  // count. More ranges let more threads spread at once but cost a copy of the block each in the
+  // sum; with 2 and 4 ranges at 2 threads the spreading took 52-62 and 60-74 us at R = 8
+  // (docs/performance.md), and the slab split they replace did not run faster on 2 threads
+  // than on 1.
+  static constexpr int kSpreadParts = 2;
+  std::vector<double> fparts_;          // per range: spread forces on cur_ (zero between steps)
+  std::vector<std::int32_t> rparts_;    // per range: row_lo then row_hi of its supports
   std::vector<double> ublock_;   // velocities on cur_
   std::vector<std::int64_t> box_;      // per thread: its vertices' support box (lo x y z, hi x y z)
   std::vector<VertexCheck> checks_;    // per thread: what its vertices' move found

@@ -1,0 +1,94 @@
+"""Coupled step times of several builds, interleaved, on the benchmark's cell (bench coupled).
+
+    python benchmarks/coupled_ab.py [--radius R] [--frequency N] [--threads T] [--rounds K]
+                                    PKG [PKG ...]
+
+Each PKG is a directory holding an ``rbcflow`` package with its built extension (e.g. two
+checkouts' ``src``). One worker process per build sets up the cell of ``rbcflow bench coupled``
+(stretching box, fp64, the default kernel) and the workers advance in turn, a burst of steps at
+a time, so that all see the same drift of the machine (on a shared or virtual machine identical
+runs differ by tens of percent, which a sequence of separate bench runs cannot tell from a
+change). Prints each build's median per part over the bursts, from the solver's own timings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+PARTS = ("step_s", "fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
+
+WORKER = r"""
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+from rbcflow import _core
+from rbcflow.config import load_config
+from rbcflow.simulation import Simulation
+_core.set_threads(int(sys.argv[2]))
+cfg = load_config(None, ["setup=stretch", "load.strength=35 pN",
+    f"numerics.radius_lattice={sys.argv[3]}", f"numerics.mesh_frequency={sys.argv[4]}",
+    "cell.mu_m=1.59e-7 N s/m", "numerics.time_acceleration=10"])
+sim = Simulation(cfg)
+sim.set_load(True)
+sim.advance(100)
+for line in sys.stdin:
+    n = int(line)
+    sim.solver.reset_timings()
+    t0 = time.perf_counter()
+    sim.advance(n)
+    wall = time.perf_counter() - t0
+    t = sim.solver.timings()
+    rec = {k: t[k] / t["steps"] for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s",
+                                           "classify_s")}
+    rec["step_s"] = wall / t["steps"]
+    print(json.dumps(rec), flush=True)
+"""
+
+
+def main(argv: list[str]) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--radius", type=float, default=8.0)
+    ap.add_argument("--frequency", type=int, default=8)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=40)
+    ap.add_argument("--burst", type=int, default=50)
+    ap.add_argument("pkgs", nargs="+")
+    a = ap.parse_args(argv)
+    args = [str(a.threads), str(a.radius), str(a.frequency)]
+    workers = [
+        subprocess.Popen(
+            [sys.executable, "-c", WORKER, pkg, *args],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for pkg in a.pkgs
+    ]
+    recs: list[list[dict[str, float]]] = [[] for _ in workers]
+    order = list(range(len(workers)))
+    for r in range(a.rounds):
+        for w in order if r % 2 == 0 else order[::-1]:
+            p = workers[w]
+            assert p.stdin is not None and p.stdout is not None
+            p.stdin.write(f"{a.burst}\n")
+            p.stdin.flush()
+            recs[w].append(json.loads(p.stdout.readline()))
+    for p in workers:
+        assert p.stdin is not None
+        p.stdin.close()
+        p.wait()
+    print(f"R = {a.radius:g}, n = {a.frequency}, {a.threads} threads, {a.rounds} rounds of "
+          f"{a.burst} steps; median per part, us")
+    print("build".ljust(24) + "".join(k[:-2].rjust(12) for k in PARTS) + "   non-fluid")
+    for pkg, rs in zip(a.pkgs, recs):
+        med = {k: 1e6 * float(np.median([x[k] for x in rs])) for k in PARTS}
+        nf = 1.0 - med["fluid_s"] / med["step_s"]
+        print(pkg[-24:].ljust(24) + "".join(f"{med[k]:12.1f}" for k in PARTS) + f"   {nf:.3f}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
