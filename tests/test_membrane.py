@@ -97,6 +97,31 @@ def test_fused_step_forces_equal_the_two_call_path():
     assert worst < 1e-13
 
 
+def test_fused_step_forces_same_bits_when_the_thread_count_changes():
+    # step_forces splits the vertices over the team and computes the elements the split cuts on
+    # both sides (Membrane::Share); the advanced viscous state is written by one side only. One
+    # object stepped with 1, 3, 2, 1, 2 threads must give the bits of one stepped on 1 thread
+    # throughout: the forces, and the viscous state after each step.
+    m, x = _deformed()
+    p = MembraneParams(kS=1.0, kalpha=50.0, kB=0.1, mu_s=1.0, mu_d=2.0)
+    ref, mixed = MembraneModel(m, p), MembraneModel(m, p)
+    load = np.random.default_rng(5).normal(size=x.shape)
+    nthreads = _core.max_threads()
+    try:
+        for step, t in enumerate((1, 3, 2, 1, 2)):
+            xs = x * (1.0 + 0.01 * step)
+            f_ref, f_mixed = np.empty_like(xs), np.empty_like(xs)
+            _core.set_threads(1)
+            ref.core.step_forces(xs, 0.1, load, f_ref)
+            _core.set_threads(t)
+            mixed.core.step_forces(xs, 0.1, load, f_mixed)
+            assert np.array_equal(f_mixed, f_ref), f"step {step} at {t} threads"
+            assert np.array_equal(mixed.viscous_state(), ref.viscous_state())
+    finally:
+        _core.set_threads(nthreads)
+    assert np.abs(ref.viscous_state()).max() > 0  # the state did advance
+
+
 def test_dihedral_angle_matches_numpy_arctan2_over_the_whole_circle():
     # atan2_poly (cpp/membrane/angle.hpp) replaces std::atan2 in the bending kernel: on a cell
     # folded at random so that the dihedral angles cover (-pi, pi], the angles agree with

@@ -42,6 +42,7 @@ Membrane::Membrane(std::int64_t nv, const double* x_ref, std::int64_t nt, const 
     theta0_[e] = dihedral_angle(x_ref, edges_[2 * e], edges_[2 * e + 1], opp_[2 * e],
                                 opp_[2 * e + 1], nullptr);
   visc_state_.assign(nt * kViscousState, 0.0);
+  visc_next_.assign(nt * kViscousState, 0.0);
 
   std::vector<const std::int32_t*> tp(nt), ep(ne);
   std::vector<std::int32_t> quad(4 * ne);
@@ -104,21 +105,30 @@ using Lanes = double[kBlock];
 #define RBCFLOW_SCALAR
 #endif
 
-RBCFLOW_SCALAR void stage_triangles(std::int64_t b0, int m, const std::int32_t* tri,
+RBCFLOW_SCALAR void stage_triangles(const std::int32_t* list, int m, const std::int32_t* tri,
                                     const double* x, const TriangleRef* ref, const double* st,
                                     bool viscous, Lanes* X, Lanes* R, Lanes* V) {
   for (int l = 0; l < m; ++l) {
-    const std::int32_t* tv = tri + 3 * (b0 + l);
+    const std::int64_t t = list[l];
+    const std::int32_t* tv = tri + 3 * t;
     for (int corner = 0; corner < 3; ++corner)
       for (int c = 0; c < 3; ++c) X[3 * corner + c][l] = x[3 * tv[corner] + c];
-    const TriangleRef& r = ref[b0 + l];
+    const TriangleRef& r = ref[t];
     R[0][l] = r.inv00;
     R[1][l] = r.inv01;
     R[2][l] = r.inv11;
     R[3][l] = r.area0;
     if (viscous)
-      for (int k = 0; k < kViscousState; ++k) V[k][l] = st[kViscousState * (b0 + l) + k];
+      for (int k = 0; k < kViscousState; ++k) V[k][l] = st[kViscousState * t + k];
   }
+}
+
+// The advanced viscous state of the block's triangles that this thread owns.
+RBCFLOW_SCALAR void unstage_state(const std::int32_t* list, const std::uint8_t* owns, int m,
+                                  const Lanes* V, double* st) {
+  for (int l = 0; l < m; ++l)
+    if (owns[l])
+      for (int k = 0; k < kViscousState; ++k) st[kViscousState * list[l] + k] = V[k][l];
 }
 
 RBCFLOW_SCALAR void unstage(std::int64_t b0, int m, int per, const Lanes* F, double* out) {
@@ -126,11 +136,11 @@ RBCFLOW_SCALAR void unstage(std::int64_t b0, int m, int per, const Lanes* F, dou
     for (int k = 0; k < per; ++k) out[per * (b0 + l) + k] = F[k][l];
 }
 
-RBCFLOW_SCALAR void stage_edges(std::int64_t b0, int m, const std::int32_t* ed,
+RBCFLOW_SCALAR void stage_edges(const std::int32_t* list, int m, const std::int32_t* ed,
                                 const std::int32_t* op, const double* x, const double* th0,
                                 Lanes* X, double* T0) {
   for (int l = 0; l < m; ++l) {
-    const std::int64_t e = b0 + l;
+    const std::int64_t e = list[l];
     const std::int32_t v4[4] = {ed[2 * e], ed[2 * e + 1], op[2 * e], op[2 * e + 1]};
     for (int a = 0; a < 4; ++a)
       for (int c = 0; c < 3; ++c) X[3 * a + c][l] = x[3 * v4[a] + c];
@@ -210,44 +220,101 @@ void Membrane::step_forces(const double* x, double dt, const double* f_add, doub
   const SkalakCoeffs sk = sk_;
   const bool viscous = p_.mu_s > 0.0 || p_.mu_d > 0.0;
   const ViscousCoeffs vc{p_.k_prime, p_.mu_s, p_.mu_d};
-  double* st = visc_state_.data();
-  double* tb = tri_buf_.data();
+  const double* st = visc_state_.data();
   const std::int32_t* ed = edges_.data();
   const std::int32_t* op = opp_.data();
   const double* th0 = theta0_.data();
   const double kB = p_.kB;
-  double* eb = edge_buf_.data();
-  const std::int64_t* vts = vt_start_.data();
-  const std::int64_t* vtl = vt_slot_.data();
-  const std::int64_t* ves = ve_start_.data();
-  const std::int64_t* vel = ve_slot_.data();
-  const std::int64_t nt = nt_, ne = ne_, nv = nv_;
   const TriangleLanes lanes = triangle_lanes_for(viscous, sk.neo_hookean, vc.mu_s > 0.0, vc.mu_d > 0.0);
   // The triangle and edge bodies are scalar code of about a hundred flops on gathered vertices:
   // each thread stages a block of elements' inputs in structure-of-arrays form, runs the bodies
-  // over the block as one SIMD loop, and copies the results back to the element buffers.
+  // over the block as one SIMD loop, and copies the results back to the element buffers (the
+  // thread's own, see Share).
+  double* st_next = visc_next_.data();
   parallel_region([&] {
-    const std::int64_t nth = team_size(), th = thread_num();
+#pragma omp single
+    if (static_cast<int>(shares_.size()) != team_size()) build_shares(team_size());
+    // (the single's barrier: every thread sees the shares)
+    Share& sh = shares_[static_cast<std::size_t>(thread_num())];
     alignas(64) Lanes X[12], R[4], V[kViscousState], F[12];
     alignas(64) double T0[kBlock];
-    const std::int64_t t_begin = nt * th / nth, t_end = nt * (th + 1) / nth;
-    for (std::int64_t b0 = t_begin; b0 < t_end; b0 += kBlock) {
-      const int m = static_cast<int>(std::min<std::int64_t>(kBlock, t_end - b0));
-      stage_triangles(b0, m, tri, x, ref, st, viscous, X, R, V);
+    const std::int64_t ntl = static_cast<std::int64_t>(sh.tris.size());
+    for (std::int64_t b0 = 0; b0 < ntl; b0 += kBlock) {
+      const int m = static_cast<int>(std::min<std::int64_t>(kBlock, ntl - b0));
+      const std::int32_t* list = sh.tris.data() + b0;
+      stage_triangles(list, m, tri, x, ref, st, viscous, X, R, V);
       lanes(m, X, R, V, F, sk, vc, dt);
-      if (viscous) unstage(b0, m, kViscousState, V, st);
-      unstage(b0, m, 9, F, tb);
+      if (viscous) unstage_state(list, sh.owns.data() + b0, m, V, st_next);
+      unstage(b0, m, 9, F, sh.tb.data());
     }
-    const std::int64_t e_begin = ne * th / nth, e_end = ne * (th + 1) / nth;
-    for (std::int64_t b0 = e_begin; b0 < e_end; b0 += kBlock) {
-      const int m = static_cast<int>(std::min<std::int64_t>(kBlock, e_end - b0));
-      stage_edges(b0, m, ed, op, x, th0, X, T0);
+    const std::int64_t nel = static_cast<std::int64_t>(sh.edges.size());
+    for (std::int64_t b0 = 0; b0 < nel; b0 += kBlock) {
+      const int m = static_cast<int>(std::min<std::int64_t>(kBlock, nel - b0));
+      stage_edges(sh.edges.data() + b0, m, ed, op, x, th0, X, T0);
       edge_lanes(m, X, T0, F, kB);
-      unstage(b0, m, 12, F, eb);
+      unstage(b0, m, 12, F, sh.eb.data());
     }
-#pragma omp barrier
-    team_for(nv, [&](index_t v) { gather_vertex(v, tb, vts, vtl, eb, ves, vel, f_add, false, f); });
+    // no barrier: the gather reads only this thread's buffers
+    const std::int64_t* vts = sh.vt_start.data();
+    const std::int64_t* vtl = sh.vt_slot.data();
+    const std::int64_t* ves = sh.ve_start.data();
+    const std::int64_t* vel = sh.ve_slot.data();
+    const double* tb = sh.tb.data();
+    const double* eb = sh.eb.data();
+    for (std::int64_t v = sh.v_begin; v < sh.v_end; ++v) {
+      const std::int64_t lv = v - sh.v_begin;
+      double s[3] = {0.0, 0.0, 0.0};  // the order of gather_vertex: triangles, edges, f_add
+      for (std::int64_t k = vts[lv]; k < vts[lv + 1]; ++k)
+        for (int c = 0; c < 3; ++c) s[c] += tb[3 * vtl[k] + c];
+      for (std::int64_t k = ves[lv]; k < ves[lv + 1]; ++k)
+        for (int c = 0; c < 3; ++c) s[c] += eb[3 * vel[k] + c];
+      if (f_add)
+        for (int c = 0; c < 3; ++c) s[c] += f_add[3 * v + c];
+      for (int c = 0; c < 3; ++c) f[3 * v + c] = s[c];
+    }
   });
+  if (viscous) visc_state_.swap(visc_next_);
+}
+
+void Membrane::build_shares(int team) {
+  shares_.assign(static_cast<std::size_t>(team), Share{});
+  std::vector<std::int64_t> pos_t(static_cast<std::size_t>(nt_)), pos_e(static_cast<std::size_t>(ne_));
+  for (int t = 0; t < team; ++t) {
+    Share& sh = shares_[static_cast<std::size_t>(t)];
+    sh.v_begin = nv_ * t / team;
+    sh.v_end = nv_ * (t + 1) / team;
+    auto mine = [&](std::int32_t v) { return v >= sh.v_begin && v < sh.v_end; };
+    for (std::int64_t e = 0; e < nt_; ++e) {
+      const std::int32_t* tv = &tri_[static_cast<std::size_t>(3 * e)];
+      pos_t[e] = -1;
+      if (mine(tv[0]) || mine(tv[1]) || mine(tv[2])) {
+        pos_t[e] = static_cast<std::int64_t>(sh.tris.size());
+        sh.tris.push_back(static_cast<std::int32_t>(e));
+        sh.owns.push_back(mine(tv[0]) ? 1 : 0);  // each triangle has one owner: its first corner's
+      }
+    }
+    for (std::int64_t e = 0; e < ne_; ++e) {
+      pos_e[e] = -1;
+      if (mine(edges_[2 * e]) || mine(edges_[2 * e + 1]) || mine(opp_[2 * e]) ||
+          mine(opp_[2 * e + 1])) {
+        pos_e[e] = static_cast<std::int64_t>(sh.edges.size());
+        sh.edges.push_back(static_cast<std::int32_t>(e));
+      }
+    }
+    const std::int64_t nvl = sh.v_end - sh.v_begin;
+    sh.vt_start.assign(static_cast<std::size_t>(nvl + 1), 0);
+    sh.ve_start.assign(static_cast<std::size_t>(nvl + 1), 0);
+    for (std::int64_t v = sh.v_begin; v < sh.v_end; ++v) {
+      for (std::int64_t k = vt_start_[v]; k < vt_start_[v + 1]; ++k)
+        sh.vt_slot.push_back(3 * pos_t[vt_slot_[k] / 3] + vt_slot_[k] % 3);
+      for (std::int64_t k = ve_start_[v]; k < ve_start_[v + 1]; ++k)
+        sh.ve_slot.push_back(4 * pos_e[ve_slot_[k] / 4] + ve_slot_[k] % 4);
+      sh.vt_start[v - sh.v_begin + 1] = static_cast<std::int64_t>(sh.vt_slot.size());
+      sh.ve_start[v - sh.v_begin + 1] = static_cast<std::int64_t>(sh.ve_slot.size());
+    }
+    sh.tb.assign(9 * sh.tris.size(), 0.0);
+    sh.eb.assign(12 * sh.edges.size(), 0.0);
+  }
 }
 
 double Membrane::elastic_forces(const double* x, double* f) const {

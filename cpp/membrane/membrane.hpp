@@ -65,6 +65,22 @@ class Membrane {
   void gather(const std::vector<double>& tri_buf, const std::vector<double>* edge_buf, double* f,
               bool add) const;
 
+  // step_forces split over a team: thread t gathers the vertices [nv t / n, nv (t + 1) / n) and
+  // computes every element that touches them, into buffers of its own (an element the split
+  // cuts is computed on both sides, with the same bits). A thread then reads only data it wrote
+  // itself: on a cell of a few thousand elements, fetching the cache lines another core wrote
+  // costs more than computing the cut elements twice (docs/performance.md).
+  struct Share {
+    std::int64_t v_begin = 0, v_end = 0;
+    std::vector<std::int32_t> tris, edges;  // ascending element indices
+    std::vector<std::uint8_t> owns;         // per listed triangle: this thread writes its state
+    // its vertices' slots (CSR, in the order of vt_slot_ / ve_slot_) in tb and eb
+    std::vector<std::int64_t> vt_start, vt_slot, ve_start, ve_slot;
+    std::vector<double> tb, eb;
+  };
+  void build_shares(int team);
+  std::vector<Share> shares_;
+
   std::int64_t nv_, nt_, ne_;
   Params p_;
   SkalakCoeffs sk_;
@@ -72,6 +88,7 @@ class Membrane {
   std::vector<TriangleRef> ref_;
   std::vector<double> theta0_;
   std::vector<double> visc_state_;
+  std::vector<double> visc_next_;  // step_forces writes the advanced state here, then swaps
   // vertex -> slots in the element buffers (CSR), ascending element index
   std::vector<std::int64_t> vt_start_, vt_slot_, ve_start_, ve_slot_;
   mutable std::vector<double> tri_buf_, edge_buf_, tri_energy_, edge_energy_;
