@@ -81,10 +81,12 @@ def main(argv: list[str]) -> None:
         assert p.stdin is not None
         p.stdin.close()
         p.wait()
-    print(f"R = {a.radius:g}, n = {a.frequency}, {a.threads} threads, {a.rounds} rounds of "
-          f"{a.burst} steps; median per part, us")
+    print(
+        f"R = {a.radius:g}, n = {a.frequency}, {a.threads} threads, {a.rounds} rounds of "
+        f"{a.burst} steps; median per part, us"
+    )
     print("build".ljust(24) + "".join(k[:-2].rjust(12) for k in PARTS) + "   non-fluid")
-    for pkg, rs in zip(a.pkgs, recs):
+    for pkg, rs in zip(a.pkgs, recs, strict=True):
         med = {k: 1e6 * float(np.median([x[k] for x in rs])) for k in PARTS}
         nf = 1.0 - med["fluid_s"] / med["step_s"]
         print(pkg[-24:].ljust(24) + "".join(f"{med[k]:12.1f}" for k in PARTS) + f"   {nf:.3f}")
