@@ -5,10 +5,11 @@
 
 Each PKG is a directory holding an ``rbcflow`` package with its built extension (e.g. two
 checkouts' ``src``). One worker process per build sets up the cell of ``rbcflow bench coupled``
-(stretching box, fp64, the default kernel) and the workers advance in turn, a burst of steps at
-a time, so that all see the same drift of the machine (on a shared or virtual machine identical
-runs differ by tens of percent, which a sequence of separate bench runs cannot tell from a
-change). Prints each build's median per part over the bursts, from the solver's own timings.
+(stretching box, fp64 unless --precision says otherwise, the default kernel) and the workers
+advance in turn, a burst of steps at a time, so that all see the same drift of the machine (on
+a shared or virtual machine identical runs differ by tens of percent, which a sequence of
+separate bench runs cannot tell from a change). Prints each build's median per part over the
+bursts, from the solver's own timings.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ from rbcflow.simulation import Simulation
 _core.set_threads(int(sys.argv[2]))
 cfg = load_config(None, ["setup=stretch", "load.strength=35 pN",
     f"numerics.radius_lattice={sys.argv[3]}", f"numerics.mesh_frequency={sys.argv[4]}",
-    "cell.mu_m=1.59e-7 N s/m", "numerics.time_acceleration=10"])
+    f"numerics.precision={sys.argv[5]}", "cell.mu_m=1.59e-7 N s/m",
+    "numerics.time_acceleration=10"])
 sim = Simulation(cfg)
 sim.set_load(True)
 sim.advance(100)
@@ -54,11 +56,12 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--radius", type=float, default=8.0)
     ap.add_argument("--frequency", type=int, default=8)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--precision", default="fp64", choices=("fp64", "fp32"))
     ap.add_argument("--rounds", type=int, default=40)
     ap.add_argument("--burst", type=int, default=50)
     ap.add_argument("pkgs", nargs="+")
     a = ap.parse_args(argv)
-    args = [str(a.threads), str(a.radius), str(a.frequency)]
+    args = [str(a.threads), str(a.radius), str(a.frequency), a.precision]
     workers = [
         subprocess.Popen(
             [sys.executable, "-c", WORKER, pkg, *args],
@@ -82,7 +85,8 @@ def main(argv: list[str]) -> None:
         p.stdin.close()
         p.wait()
     print(
-        f"R = {a.radius:g}, n = {a.frequency}, {a.threads} threads, {a.rounds} rounds of "
+        f"R = {a.radius:g}, n = {a.frequency}, {a.precision}, {a.threads} threads, "
+        f"{a.rounds} rounds of "
         f"{a.burst} steps; median per part, us"
     )
     print("build".ljust(24) + "".join(k[:-2].rjust(12) for k in PARTS) + "   non-fluid")

@@ -99,17 +99,27 @@ def test_fused_step_forces_equal_the_two_call_path():
 
 def test_fused_step_forces_same_bits_when_the_thread_count_changes():
     # step_forces splits the vertices over the team and computes the elements the split cuts on
-    # both sides (Membrane::Share); the advanced viscous state is written by one side only. One
-    # object stepped with 1, 3, 2, 1, 2 threads must give the bits of one stepped on 1 thread
-    # throughout: the forces, and the viscous state after each step.
+    # both sides (Membrane::Share); a cut triangle's viscous state is advanced in place on one
+    # side and as a copy on the other. One object stepped with 1, 3, 2, 2, 1, 2 threads must give
+    # the bits of one stepped on 1 thread throughout (the forces, and the viscous state after
+    # each step), also after the state is set from outside (a checkpoint's restore) and after a
+    # step of the two-call path, which both leave the copies to refresh.
     m, x = _deformed()
     p = MembraneParams(kS=1.0, kalpha=50.0, kB=0.1, mu_s=1.0, mu_d=2.0)
     ref, mixed = MembraneModel(m, p), MembraneModel(m, p)
     load = np.random.default_rng(5).normal(size=x.shape)
     nthreads = _core.max_threads()
     try:
-        for step, t in enumerate((1, 3, 2, 1, 2)):
+        for step, t in enumerate((1, 3, 2, 2, 1, 2)):
             xs = x * (1.0 + 0.01 * step)
+            if step == 3:
+                s = 1.5 * ref.viscous_state()
+                ref.set_viscous_state(s)
+                mixed.set_viscous_state(s)
+            if step == 4:
+                for model in (ref, mixed):
+                    f, _ = model.elastic_forces(xs)
+                    model.viscous_forces_step(xs, 0.1, f)
             f_ref, f_mixed = np.empty_like(xs), np.empty_like(xs)
             _core.set_threads(1)
             ref.core.step_forces(xs, 0.1, load, f_ref)

@@ -42,7 +42,6 @@ Membrane::Membrane(std::int64_t nv, const double* x_ref, std::int64_t nt, const 
     theta0_[e] = dihedral_angle(x_ref, edges_[2 * e], edges_[2 * e + 1], opp_[2 * e],
                                 opp_[2 * e + 1], nullptr);
   visc_state_.assign(nt * kViscousState, 0.0);
-  visc_next_.assign(nt * kViscousState, 0.0);
 
   std::vector<const std::int32_t*> tp(nt), ep(ne);
   std::vector<std::int32_t> quad(4 * ne);
@@ -106,8 +105,9 @@ using Lanes = double[kBlock];
 #endif
 
 RBCFLOW_SCALAR void stage_triangles(const std::int32_t* list, int m, const std::int32_t* tri,
-                                    const double* x, const TriangleRef* ref, const double* st,
-                                    bool viscous, Lanes* X, Lanes* R, Lanes* V) {
+                                    const double* x, const TriangleRef* ref,
+                                    double* const* state_of, bool viscous, Lanes* X, Lanes* R,
+                                    Lanes* V) {
   for (int l = 0; l < m; ++l) {
     const std::int64_t t = list[l];
     const std::int32_t* tv = tri + 3 * t;
@@ -119,16 +119,13 @@ RBCFLOW_SCALAR void stage_triangles(const std::int32_t* list, int m, const std::
     R[2][l] = r.inv11;
     R[3][l] = r.area0;
     if (viscous)
-      for (int k = 0; k < kViscousState; ++k) V[k][l] = st[kViscousState * t + k];
+      for (int k = 0; k < kViscousState; ++k) V[k][l] = state_of[l][k];
   }
 }
 
-// The advanced viscous state of the block's triangles that this thread owns.
-RBCFLOW_SCALAR void unstage_state(const std::int32_t* list, const std::uint8_t* owns, int m,
-                                  const Lanes* V, double* st) {
+RBCFLOW_SCALAR void unstage_state(double* const* state_of, int m, const Lanes* V) {
   for (int l = 0; l < m; ++l)
-    if (owns[l])
-      for (int k = 0; k < kViscousState; ++k) st[kViscousState * list[l] + k] = V[k][l];
+    for (int k = 0; k < kViscousState; ++k) state_of[l][k] = V[k][l];
 }
 
 RBCFLOW_SCALAR void unstage(std::int64_t b0, int m, int per, const Lanes* F, double* out) {
@@ -220,7 +217,6 @@ void Membrane::step_forces(const double* x, double dt, const double* f_add, doub
   const SkalakCoeffs sk = sk_;
   const bool viscous = p_.mu_s > 0.0 || p_.mu_d > 0.0;
   const ViscousCoeffs vc{p_.k_prime, p_.mu_s, p_.mu_d};
-  const double* st = visc_state_.data();
   const std::int32_t* ed = edges_.data();
   const std::int32_t* op = opp_.data();
   const double* th0 = theta0_.data();
@@ -230,11 +226,12 @@ void Membrane::step_forces(const double* x, double dt, const double* f_add, doub
   // each thread stages a block of elements' inputs in structure-of-arrays form, runs the bodies
   // over the block as one SIMD loop, and copies the results back to the element buffers (the
   // thread's own, see Share).
-  double* st_next = visc_next_.data();
   parallel_region([&] {
 #pragma omp single
-    if (static_cast<int>(shares_.size()) != team_size()) build_shares(team_size());
-    // (the single's barrier: every thread sees the shares)
+    {
+      if (static_cast<int>(shares_.size()) != team_size()) build_shares(team_size());
+      if (copies_stale_) refresh_state_copies();
+    }  // (the single's barrier: every thread sees the shares)
     Share& sh = shares_[static_cast<std::size_t>(thread_num())];
     alignas(64) Lanes X[12], R[4], V[kViscousState], F[12];
     alignas(64) double T0[kBlock];
@@ -242,9 +239,10 @@ void Membrane::step_forces(const double* x, double dt, const double* f_add, doub
     for (std::int64_t b0 = 0; b0 < ntl; b0 += kBlock) {
       const int m = static_cast<int>(std::min<std::int64_t>(kBlock, ntl - b0));
       const std::int32_t* list = sh.tris.data() + b0;
-      stage_triangles(list, m, tri, x, ref, st, viscous, X, R, V);
+      double* const* state_of = sh.state_of.data() + b0;
+      stage_triangles(list, m, tri, x, ref, state_of, viscous, X, R, V);
       lanes(m, X, R, V, F, sk, vc, dt);
-      if (viscous) unstage_state(list, sh.owns.data() + b0, m, V, st_next);
+      if (viscous) unstage_state(state_of, m, V);
       unstage(b0, m, 9, F, sh.tb.data());
     }
     const std::int64_t nel = static_cast<std::int64_t>(sh.edges.size());
@@ -273,11 +271,19 @@ void Membrane::step_forces(const double* x, double dt, const double* f_add, doub
       for (int c = 0; c < 3; ++c) f[3 * v + c] = s[c];
     }
   });
-  if (viscous) visc_state_.swap(visc_next_);
+}
+
+void Membrane::refresh_state_copies() {
+  for (Share& sh : shares_)
+    for (std::size_t g = 0; g < sh.copied.size(); ++g)
+      for (int k = 0; k < kViscousState; ++k)
+        sh.copies[kViscousState * g + k] = visc_state_[kViscousState * sh.copied[g] + k];
+  copies_stale_ = false;
 }
 
 void Membrane::build_shares(int team) {
   shares_.assign(static_cast<std::size_t>(team), Share{});
+  copies_stale_ = true;
   std::vector<std::int64_t> pos_t(static_cast<std::size_t>(nt_)), pos_e(static_cast<std::size_t>(ne_));
   for (int t = 0; t < team; ++t) {
     Share& sh = shares_[static_cast<std::size_t>(t)];
@@ -290,8 +296,16 @@ void Membrane::build_shares(int team) {
       if (mine(tv[0]) || mine(tv[1]) || mine(tv[2])) {
         pos_t[e] = static_cast<std::int64_t>(sh.tris.size());
         sh.tris.push_back(static_cast<std::int32_t>(e));
-        sh.owns.push_back(mine(tv[0]) ? 1 : 0);  // each triangle has one owner: its first corner's
+        if (!mine(tv[0])) sh.copied.push_back(static_cast<std::int32_t>(e));
       }
+    }
+    sh.copies.assign(kViscousState * sh.copied.size(), 0.0);
+    for (std::size_t l = 0, g = 0; l < sh.tris.size(); ++l) {
+      const std::int64_t e = sh.tris[l];
+      if (mine(tri_[static_cast<std::size_t>(3 * e)]))
+        sh.state_of.push_back(visc_state_.data() + kViscousState * e);
+      else
+        sh.state_of.push_back(sh.copies.data() + kViscousState * g++);
     }
     for (std::int64_t e = 0; e < ne_; ++e) {
       pos_e[e] = -1;
@@ -364,6 +378,7 @@ void Membrane::viscous_forces_step(const double* x, double dt, double* f) {
   launch(nt_, [=](index_t t) {
     sls_triangle(x, tri + 3 * t, ref[t], vc, dt, st + kViscousState * t, tb + 9 * t);
   });
+  copies_stale_ = true;
   gather(tri_buf_, nullptr, f, true);
 }
 
@@ -372,6 +387,7 @@ void Membrane::get_viscous_state(double* s) const {
 }
 void Membrane::set_viscous_state(const double* s) {
   for (std::size_t k = 0; k < visc_state_.size(); ++k) visc_state_[k] = s[k];
+  copies_stale_ = true;
 }
 
 void Membrane::strain_invariants(const double* x, double* out) const {

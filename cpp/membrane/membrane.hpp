@@ -69,17 +69,24 @@ class Membrane {
   // computes every element that touches them, into buffers of its own (an element the split
   // cuts is computed on both sides, with the same bits). A thread then reads only data it wrote
   // itself: on a cell of a few thousand elements, fetching the cache lines another core wrote
-  // costs more than computing the cut elements twice (docs/performance.md).
+  // costs more than computing the cut elements twice (docs/performance.md). A triangle's
+  // viscous state is advanced in place by its first corner's thread; the other side of a cut
+  // triangle advances a copy of its own (the same bits again), refreshed from visc_state_
+  // whenever that was changed outside step_forces.
   struct Share {
     std::int64_t v_begin = 0, v_end = 0;
     std::vector<std::int32_t> tris, edges;  // ascending element indices
-    std::vector<std::uint8_t> owns;         // per listed triangle: this thread writes its state
+    std::vector<double*> state_of;          // per listed triangle: its state (in place or copy)
+    std::vector<std::int32_t> copied;       // the listed triangles whose state is a copy
+    std::vector<double> copies;
     // its vertices' slots (CSR, in the order of vt_slot_ / ve_slot_) in tb and eb
     std::vector<std::int64_t> vt_start, vt_slot, ve_start, ve_slot;
     std::vector<double> tb, eb;
   };
   void build_shares(int team);
+  void refresh_state_copies();
   std::vector<Share> shares_;
+  bool copies_stale_ = true;
 
   std::int64_t nv_, nt_, ne_;
   Params p_;
@@ -88,7 +95,6 @@ class Membrane {
   std::vector<TriangleRef> ref_;
   std::vector<double> theta0_;
   std::vector<double> visc_state_;
-  std::vector<double> visc_next_;  // step_forces writes the advanced state here, then swaps
   // vertex -> slots in the element buffers (CSR), ascending element index
   std::vector<std::int64_t> vt_start_, vt_slot_, ve_start_, ve_slot_;
   mutable std::vector<double> tri_buf_, edge_buf_, tri_energy_, edge_energy_;
