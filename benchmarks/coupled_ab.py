@@ -1,15 +1,15 @@
 """Coupled step times of several builds, interleaved, on the benchmark's cell (bench coupled).
 
-    python benchmarks/coupled_ab.py [--radius R] [--frequency N] [--threads T] [--rounds K]
-                                    PKG [PKG ...]
+    python benchmarks/coupled_ab.py [--setup S] [--radius R] [--frequency N] [--precision P]
+                                    [--threads T] [--rounds K] [--burst B] PKG [PKG ...]
 
 Each PKG is a directory holding an ``rbcflow`` package with its built extension (e.g. two
 checkouts' ``src``). One worker process per build sets up the cell of ``rbcflow bench coupled``
-(stretching box, fp64 unless --precision says otherwise, the default kernel) and the workers
-advance in turn, a burst of steps at a time, so that all see the same drift of the machine (on
-a shared or virtual machine identical runs differ by tens of percent, which a sequence of
-separate bench runs cannot tell from a change). Prints each build's median per part over the
-bursts, from the solver's own timings.
+(the stretching box unless --setup says otherwise, fp64 unless --precision does, the default
+kernel) and the workers advance in turn, a burst of steps at a time, so that all see the same
+drift of the machine (on a shared or virtual machine identical runs differ by tens of percent,
+which a sequence of separate bench runs cannot tell from a change). Prints each build's median
+per part over the bursts, from the solver's own timings.
 """
 
 from __future__ import annotations
@@ -30,7 +30,9 @@ from rbcflow import _core
 from rbcflow.config import load_config
 from rbcflow.simulation import Simulation
 _core.set_threads(int(sys.argv[2]))
-cfg = load_config(None, ["setup=stretch", "load.strength=35 pN",
+setup = sys.argv[6]
+strength = {"stretch": "35 pN", "shear": "50 1/s", "fourroll": "50 1/s"}[setup]
+cfg = load_config(None, [f"setup={setup}", f"load.strength={strength}",
     f"numerics.radius_lattice={sys.argv[3]}", f"numerics.mesh_frequency={sys.argv[4]}",
     f"numerics.precision={sys.argv[5]}", "cell.mu_m=1.59e-7 N s/m",
     "numerics.time_acceleration=10"])
@@ -57,11 +59,12 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--frequency", type=int, default=8)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--precision", default="fp64", choices=("fp64", "fp32"))
+    ap.add_argument("--setup", default="stretch", choices=("stretch", "shear", "fourroll"))
     ap.add_argument("--rounds", type=int, default=40)
     ap.add_argument("--burst", type=int, default=50)
     ap.add_argument("pkgs", nargs="+")
     a = ap.parse_args(argv)
-    args = [str(a.threads), str(a.radius), str(a.frequency), a.precision]
+    args = [str(a.threads), str(a.radius), str(a.frequency), a.precision, a.setup]
     workers = [
         subprocess.Popen(
             [sys.executable, "-c", WORKER, pkg, *args],
@@ -85,7 +88,7 @@ def main(argv: list[str]) -> None:
         p.stdin.close()
         p.wait()
     print(
-        f"R = {a.radius:g}, n = {a.frequency}, {a.precision}, {a.threads} threads, "
+        f"{a.setup}, R = {a.radius:g}, n = {a.frequency}, {a.precision}, {a.threads} threads, "
         f"{a.rounds} rounds of "
         f"{a.burst} steps; median per part, us"
     )
