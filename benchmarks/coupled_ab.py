@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 
+import _workers
 import numpy as np
 
 PARTS = ("step_s", "fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
@@ -65,28 +65,13 @@ def main(argv: list[str]) -> None:
     ap.add_argument("pkgs", nargs="+")
     a = ap.parse_args(argv)
     args = [str(a.threads), str(a.radius), str(a.frequency), a.precision, a.setup]
-    workers = [
-        subprocess.Popen(
-            [sys.executable, "-c", WORKER, pkg, *args],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        for pkg in a.pkgs
-    ]
+    workers = _workers.start(WORKER, a.pkgs, args)
     recs: list[list[dict[str, float]]] = [[] for _ in workers]
     order = list(range(len(workers)))
     for r in range(a.rounds):
         for w in order if r % 2 == 0 else order[::-1]:
-            p = workers[w]
-            assert p.stdin is not None and p.stdout is not None
-            p.stdin.write(f"{a.burst}\n")
-            p.stdin.flush()
-            recs[w].append(json.loads(p.stdout.readline()))
-    for p in workers:
-        assert p.stdin is not None
-        p.stdin.close()
-        p.wait()
+            recs[w].append(json.loads(_workers.ask(workers[w], str(a.burst))))
+    _workers.stop(workers)
     print(
         f"{a.setup}, R = {a.radius:g}, n = {a.frequency}, {a.precision}, {a.threads} threads, "
         f"{a.rounds} rounds of "

@@ -13,9 +13,9 @@ and the ratio of the pair times, A over B.
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 
+import _workers
 import numpy as np
 
 BOXES = {
@@ -64,29 +64,15 @@ def main(argv: list[str]) -> None:
     rounds = int(argv[4]) if len(argv) > 4 else 40
     for name, box in BOXES.items():
         args = [threads, precision, *(str(int(v)) for v in box)]
-        workers = [
-            subprocess.Popen(
-                [sys.executable, "-c", WORKER, pkg, *args],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                text=True,
-            )
-            for pkg in (a, b)
-        ]
+        workers = _workers.start(WORKER, [a, b], args)
         times: list[tuple[list[float], list[float]]] = [([], []), ([], [])]
         burst = 10 if box[0] * box[1] * box[2] < 200_000 else 3
         for r in range(rounds):
             for w in (0, 1) if r % 2 == 0 else (1, 0):
-                assert workers[w].stdin is not None and workers[w].stdout is not None
-                workers[w].stdin.write(f"{burst}\n")
-                workers[w].stdin.flush()
-                local, stream = json.loads(workers[w].stdout.readline())
+                local, stream = json.loads(_workers.ask(workers[w], str(burst)))
                 times[w][0].extend(local)
                 times[w][1].extend(stream)
-        for p in workers:
-            assert p.stdin is not None
-            p.stdin.close()
-            p.wait()
+        _workers.stop(workers)
         med = [(1e6 * float(np.median(e)), 1e6 * float(np.median(o))) for e, o in times]
         ratio = sum(med[0]) / sum(med[1])
         print(
