@@ -277,6 +277,38 @@ def test_same_bits_for_any_thread_count(precision):
         assert np.array_equal(a, results[0][0]) and np.array_equal(b, results[0][1])
 
 
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
+def test_force_planes_leave_the_bits(precision):
+    # set_force_planes(first, count): the collisions of the other x planes take the force as a
+    # constant +0 without reading it. With a force confined to those planes (also across the
+    # periodic wrap), at 1, 2 and 3 threads, periodic and walled, odd and even step counts, the
+    # populations must be the bits of reading the force everywhere.
+    walls = {"lower": (0.01, 0.0, 0.0), "upper": (0.0, -0.01, 0.0)}
+    shape = (23, 16, 67)  # above kParallelMinNodes: the planes split between the threads
+    rng = np.random.default_rng(11)
+    force = 1e-4 * rng.standard_normal((*shape, 3))
+    n0 = _core.max_threads()
+    try:
+        for threads in (1, 2, 3):
+            _core.set_threads(threads)
+            for first, count in ((5, 7), (19, 9), (0, 1)):  # (19, 9): planes 19-22 and 0-4
+                slab = (np.arange(shape[0]) - first) % shape[0] < count
+                for wall in (None, walls):
+                    for steps in (4, 5):
+                        out = []
+                        for planes in ((0, shape[0]), (first, count)):
+                            fl = _random_periodic(precision, "trt", shape=shape)
+                            if wall is not None:
+                                fl.core.set_walls_z(True, wall["lower"], wall["upper"])
+                            fl.force[...] = np.where(slab[:, None, None, None], force, 0.0)
+                            fl.core.set_force_planes(*planes)
+                            fl.step(steps)
+                            out.append(fl.populations())
+                        assert np.array_equal(out[1], out[0]), (threads, first, wall, steps)
+    finally:
+        _core.set_threads(n0)
+
+
 @pytest.mark.parametrize("steps", [6, 7])
 def test_node_macroscopic_matches_macroscopic_at_both_parities(steps):
     fl = Fluid((5, 4, 6), 0.8, walls={"lower": (0.01, 0, 0), "upper": (0, -0.01, 0)})

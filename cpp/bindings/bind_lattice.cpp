@@ -78,6 +78,9 @@ void bind_one(nb::module_& m, const char* name) {
             l.init_equilibrium_fields(rho.data(), u.data());
           },
           nb::arg("rho"), nb::arg("u"))
+      .def("set_force_planes", &L::set_force_planes, nb::arg("first"), nb::arg("count"),
+           "Only x planes first .. first + count - 1 (periodic) hold a force; the rest must be "
+           "exactly +0 (their collisions skip it, same bits).")
       .def(
           "run",
           [](L& l, std::int64_t n) {

@@ -173,7 +173,13 @@ class CoupledSolver {
       have_spread_ = true;
       const auto t2 = clock::now();
 
+      // Without a body force the field is zero beyond this step's support block (the last
+      // block's rows were restored above): the other planes' collisions need not read it.
+      if (body_.empty() && cur_.valid && have_spread_)
+        lat_.set_force_planes(static_cast<int>(ibm::wrap(cur_.lo[0], grid_.nx)),
+                              static_cast<int>(cur_.b[0]));
       const lattice::StepStatus ls = lat_.run(1);
+      lat_.set_force_planes(0, grid_.nx);
       const auto t3 = clock::now();
       timings_.membrane += seconds(t0, t1);
       timings_.spread += seconds(t1, t2);

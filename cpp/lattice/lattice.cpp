@@ -47,6 +47,17 @@ RBCFLOW_WIDE_SIMD void collide_range(T* const* slot, std::ptrdiff_t k_begin, std
   for (std::ptrdiff_t k = k_begin; k < k_end; ++k)
     usq[k] = collide_node<C, S, T>(slot, k, fx[k], fy[k], fz[k], op[k], om[k]);
 }
+
+// The same with the force a constant +0: the node body's arithmetic on it is unchanged (no
+// -ffast-math, so nothing that involves it is dropped), only the force's loads go.
+template <Collision C, Swap S, class T>
+RBCFLOW_WIDE_SIMD void collide_range_unforced(T* const* slot, std::ptrdiff_t k_begin,
+                                              std::ptrdiff_t k_end, const T* op, const T* om,
+                                              T* usq) {
+#pragma omp simd
+  for (std::ptrdiff_t k = k_begin; k < k_end; ++k)
+    usq[k] = collide_node<C, S, T>(slot, k, T(0), T(0), T(0), op[k], om[k]);
+}
 }  // namespace
 
 template <class T>
@@ -64,6 +75,7 @@ Lattice<T>::Lattice(int nx, int ny, int nz, Collision c, double magic)
       prefetch_inputs_(n_ * (3 * std::int64_t(sizeof(T)) + 1) > (std::int64_t(8) << 20)),
       collision_(c),
       magic_(magic) {
+  force_n_ = nx;
   if (nx < 1 || ny < 1 || nz < 1) throw std::invalid_argument("lattice sizes must be >= 1");
   if (!(magic > 0.0)) throw std::invalid_argument("TRT magic parameter must be > 0");
   f_.assign(static_cast<std::size_t>(stride_) * Q, T(0));
@@ -348,6 +360,7 @@ void lookup_rates(const std::uint8_t* __restrict ph, const T* tp, const T* tm,
 }  // namespace
 
 template <class T>
+template <bool Forced>
 void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
   // The run crosses z lines (and their ghosts) anywhere: split it into the lines' node segments.
   const std::int64_t rel = p0 - head_;
@@ -361,7 +374,7 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
     if (k < 0 || k >= nz_) {
       // A ghost: no force, and the phase of its line's end node (any valid rates would do, as
       // its result is discarded, but this keeps a run within one phase uniform).
-      a.fx[m] = a.fy[m] = a.fz[m] = T(0);
+      if constexpr (Forced) a.fx[m] = a.fy[m] = a.fz[m] = T(0);
       ph[m] = phase_[line * nz_ + (k < 0 ? 0 : nz_ - 1)];
       a.ghost[a.nghost++] = m;
       ++m;
@@ -376,15 +389,17 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
     const int run = std::min(nz_ - k, len - m);
     const std::int64_t base = line * nz_ + k;
     // Distinct arrays (scratch and force): restrict lets the AoS split vectorise (permutes).
-    const T* __restrict F = force_.data() + 3 * base;
-    T* __restrict fx = a.fx.data() + m;
-    T* __restrict fy = a.fy.data() + m;
-    T* __restrict fz = a.fz.data() + m;
+    if constexpr (Forced) {
+      const T* __restrict F = force_.data() + 3 * base;
+      T* __restrict fx = a.fx.data() + m;
+      T* __restrict fy = a.fy.data() + m;
+      T* __restrict fz = a.fz.data() + m;
 #pragma omp simd
-    for (int r = 0; r < run; ++r) {
-      fx[r] = F[3 * r];
-      fy[r] = F[3 * r + 1];
-      fz[r] = F[3 * r + 2];
+      for (int r = 0; r < run; ++r) {
+        fx[r] = F[3 * r];
+        fy[r] = F[3 * r + 1];
+        fz[r] = F[3 * r + 2];
+      }
     }
     std::copy(phase_.data() + base, phase_.data() + base + run, ph + m);
     m += run;
@@ -399,7 +414,9 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
 #if defined(__GNUC__)
   if (prefetch_inputs_ && next + len <= n_) {
     const char* nf = reinterpret_cast<const char*>(force_.data() + 3 * next);
-    for (std::size_t b = 0; b < 3 * sizeof(T) * std::size_t(len); b += 64) __builtin_prefetch(nf + b);
+    if (Forced)
+      for (std::size_t b = 0; b < 3 * sizeof(T) * std::size_t(len); b += 64)
+        __builtin_prefetch(nf + b);
     const char* np = reinterpret_cast<const char*>(phase_.data() + next);
     for (int b = 0; b < len; b += 64) __builtin_prefetch(np + b);
   }
@@ -407,17 +424,22 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
 }
 
 template <class T>
-template <Collision C, Swap S>
+template <Collision C, Swap S, bool Forced>
 void Lattice<T>::collide_run(T* const* slot, std::int64_t p0, std::int64_t len,
                              Scratch& s) const {
   NodeArrays& a = s.chunk;
   for (std::int64_t c0 = 0; c0 < len; c0 += kChunk) {
     const int m = static_cast<int>(std::min<std::int64_t>(kChunk, len - c0));
-    prepare_run(p0 + c0, m, a);
+    prepare_run<Forced>(p0 + c0, m, a);
     T* sl[Q];
     for (int q = 0; q < Q; ++q) sl[q] = slot[q] + c0;
-    collide_range<C, S, T>(sl, 0, m, a.fx.data(), a.fy.data(), a.fz.data(), a.om_plus.data(),
-                           a.om_minus.data(), a.usq.data());
+    if constexpr (Forced) {
+      collide_range<C, S, T>(sl, 0, m, a.fx.data(), a.fy.data(), a.fz.data(), a.om_plus.data(),
+                             a.om_minus.data(), a.usq.data());
+    } else {
+      collide_range_unforced<C, S, T>(sl, 0, m, a.om_plus.data(), a.om_minus.data(),
+                                      a.usq.data());
+    }
     for (int g = 0; g < a.nghost; ++g) a.usq[a.ghost[g]] = T(0);
     reduce_stability(a, 0, m, s);
   }
@@ -497,6 +519,7 @@ void Lattice<T>::step_even(std::vector<Scratch>& scratch) {
   T* f = f_.data();
   const std::int64_t n = stride_, np = std::int64_t(nx_) * ny_ * lz_;
   const std::int64_t nchunks = (np + kChunk - 1) / kChunk;
+  const std::int64_t plane = std::int64_t(ny_) * lz_;
 #pragma omp parallel if (parallel_step())
   {
     Scratch& s = scratch[static_cast<std::size_t>(omp_get_thread_num())];
@@ -505,7 +528,12 @@ void Lattice<T>::step_even(std::vector<Scratch>& scratch) {
       const std::int64_t p0 = head_ + c * kChunk;
       T* slot[Q];
       for (int q = 0; q < Q; ++q) slot[q] = f + q * n + p0;
-      collide_run<C, Swap::Local>(slot, p0, std::min<std::int64_t>(kChunk, head_ + np - p0), s);
+      const std::int64_t len = std::min<std::int64_t>(kChunk, head_ + np - p0);
+      // the chunk's planes: its first and last position's (a chunk is shorter than a plane)
+      if (plane_forced((p0 - head_) / plane) || plane_forced((p0 - head_ + len - 1) / plane))
+        collide_run<C, Swap::Local, true>(slot, p0, len, s);
+      else
+        collide_run<C, Swap::Local, false>(slot, p0, len, s);
     }
   }
 }
@@ -524,7 +552,8 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
   // returned after one.
   auto fill_plane = [&](int i) { exchange_ghosts<true>(i); };
   auto return_plane = [&](int i) { exchange_ghosts<false>(i); };
-  auto sweep_plane = [&](int i, Scratch& s) {
+  auto sweep_plane_as = [&](int i, Scratch& s, auto forced) {
+    constexpr bool kForced = decltype(forced)::value;
     T* slot[Q];
     // Population q arriving at x left x - c_q, where it sits in slot opp(q); after collision it
     // goes to slot q of x + c_q. Population opp(q) arrives from the same place (slot q of
@@ -533,7 +562,7 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
     for (int j : {0, ny - 1}) {
       for (int q = 0; q < Q; ++q)
         slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), wrap_y(j + cy[q]))) + cz[q];
-      collide_run<C, Swap::Stream>(slot, spos(line_of(i, j)), nz_, s);
+      collide_run<C, Swap::Stream, kForced>(slot, spos(line_of(i, j)), nz_, s);
       if (ny == 1) break;
     }
     // Lines 1 .. ny - 2: one pointer offset for every position, ghosts included, from the first
@@ -541,8 +570,14 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
     if (ny > 2) {
       for (int q = 0; q < Q; ++q)
         slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), 1 + cy[q])) - 1 + cz[q];
-      collide_run<C, Swap::Stream>(slot, spos(line_of(i, 1)) - 1, (ny - 2) * lz_, s);
+      collide_run<C, Swap::Stream, kForced>(slot, spos(line_of(i, 1)) - 1, (ny - 2) * lz_, s);
     }
+  };
+  auto sweep_plane = [&](int i, Scratch& s) {
+    if (plane_forced(i))
+      sweep_plane_as(i, s, std::true_type{});
+    else
+      sweep_plane_as(i, s, std::false_type{});
   };
 #pragma omp parallel if (parallel_step())
   {

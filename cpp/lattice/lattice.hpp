@@ -79,6 +79,17 @@ class Lattice {
   void prefetch_line_velocity(int i, int j, int k0, int len) const;
   void macroscopic(double* rho, double* u) const;
 
+  // The x planes first .. first + count - 1 (periodic) may hold a force; the caller promises
+  // that every other node's force is exactly +0 until the next call. Their collisions then
+  // skip the force: the same arithmetic on a constant +0 (so the same bits), without its
+  // loads, which are 12-20 % of a step on a lattice in cache (docs/performance.md). The
+  // coupled solver confines it to the support block's planes for one step at a time when there
+  // is no body force; set_force_planes(0, nx) (the default) reads the force everywhere.
+  void set_force_planes(int first, int count) {
+    force_lo_ = ((first % nx_) + nx_) % nx_;
+    force_n_ = count < 0 ? 0 : (count > nx_ ? nx_ : count);
+  }
+
   std::int64_t time_step() const { return time_step_; }
   void set_time_step(std::int64_t t) { time_step_ = t; }
 
@@ -130,11 +141,15 @@ class Lattice {
   int wrap_x(int i) const { return i < 0 ? i + nx_ : (i >= nx_ ? i - nx_ : i); }
   int wrap_y(int j) const { return j < 0 ? j + ny_ : (j >= ny_ ? j - ny_ : j); }
   T incoming(std::int64_t idx, int q) const;  // pre-collision shifted h_q at idx
-  // Force components and relaxation rates of the storage positions p0 .. p0 + len - 1 into a.
+  // Force components (if Forced) and relaxation rates of the storage positions
+  // p0 .. p0 + len - 1 into a.
+  template <bool Forced>
   void prepare_run(std::int64_t p0, int len, NodeArrays& a) const;
-  // Collides the run of positions p0 .. p0 + len - 1, slot pointers at offset 0 of the run.
-  template <Collision C, Swap S>
+  // Collides the run of positions p0 .. p0 + len - 1, slot pointers at offset 0 of the run;
+  // without Forced the force is taken as +0 without reading it (set_force_planes).
+  template <Collision C, Swap S, bool Forced>
   void collide_run(T* const* slot, std::int64_t p0, std::int64_t len, Scratch& s) const;
+  bool plane_forced(std::int64_t i) const { return (i - force_lo_ + nx_) % nx_ < force_n_; }
   // The stability reduction over a.usq[k_begin, k_end) into s.
   void reduce_stability(const NodeArrays& a, int k_begin, int k_end, Scratch& s) const;
   // Ghosts of x plane i before a streaming step (Fill), and the end nodes' slots after it.
@@ -165,6 +180,7 @@ class Lattice {
   double u_hi_[3] = {0, 0, 0};
   // Moving-wall terms 2 w_q rho_w (c_q . u_w) / c_s^2 with the reference density rho_w = 1.
   T corr_lo_[19] = {}, corr_hi_[19] = {};
+  int force_lo_ = 0, force_n_ = 0;  // set_force_planes (the constructor: every plane)
   bool odd_ = false;  // storage parity: true after an even-parity (local) step
   std::int64_t time_step_ = 0;
   std::vector<Scratch> scratch_;
