@@ -245,3 +245,78 @@ def test_cell_as_large_as_the_box_takes_the_direct_ibm(threads) -> None:
     assert np.max(np.abs(U_ref)) > 0 and np.max(np.abs(ref)) > 0
     assert err_u < 1e-12
     assert err_f < 1e-12
+
+
+def _sim_at(setup: str, strength: str, radius: int, precision: str) -> Simulation:
+    cfg = load_config(
+        None,
+        [
+            f"numerics.radius_lattice={radius}",
+            f"numerics.mesh_frequency={radius}",
+            "cell.mu_m=1.59e-7 N s/m",
+            f"setup={setup}",
+            f"load.strength={strength}",
+            "numerics.time_acceleration=10",
+            f"numerics.precision={precision}",
+        ],
+    )
+    sim = Simulation(cfg)
+    sim.set_load(True)
+    return sim
+
+
+OVERLAP_CASES = [
+    ("shear", "50 1/s", 5, "fp64"),  # walls in z, no body force: the free planes read no force
+    ("fourroll", "50 1/s", 5, "fp32"),  # body force: every plane reads it
+    ("stretch", "35 pN", 7, "fp64"),  # 50 x 22 x 22, the cell near the periodic ends in x
+]
+
+
+@pytest.mark.parametrize("setup,strength,radius,precision", OVERLAP_CASES)
+def test_overlap_gives_the_bits_of_the_sequential_step(setup, strength, radius, precision) -> None:
+    # overlap_mode 1: thread 0 computes the membrane and spreads while the other threads sweep
+    # the planes beyond the cell's reach, then all sweep the rest. Off (0), on (1) and auto (2,
+    # which switches between the two while it times them) must give the same positions,
+    # velocities, populations and force field, at 2 and 3 threads, as one thread.
+    before = _core.max_threads()
+    steps = 61  # auto: blocks of 25 steps off, on, on
+    out = {}
+    try:
+        for threads, mode in ((1, 0), (2, 0), (2, 1), (2, 2), (3, 1), (3, 2)):
+            _core.set_threads(threads)
+            sim = _sim_at(setup, strength, radius, precision)
+            sim.solver.overlap_mode = mode
+            sim.advance(steps)
+            t = sim.solver.timings()
+            expect = {0: 0, 1: steps, 2: 36}[mode] if threads > 1 else 0
+            assert t["overlapped_steps"] == expect, (threads, mode, t["overlapped_steps"])
+            out[(threads, mode)] = [
+                np.array(sim.solver.positions),
+                np.array(sim.solver.vertex_velocities),
+                sim.fluid.populations(),
+                np.array(sim.fluid.force),
+            ]
+    finally:
+        _core.set_threads(before)
+    ref = out[(1, 0)]
+    for key, arrays in out.items():
+        for a, b in zip(arrays, ref, strict=True):
+            assert np.array_equal(a, b), key
+
+
+def test_auto_overlap_times_both_ways_then_keeps_one() -> None:
+    # Auto: 8 blocks of 25 steps, off and on alternated ABBA ABBA (100 steps each way), then the
+    # faster way for every later step until the next timing, 20000 steps on. Which way wins
+    # depends on the machine; the protocol does not.
+    before = _core.max_threads()
+    try:
+        _core.set_threads(2)
+        sim = _sim_at("shear", "50 1/s", 5, "fp64")
+        assert sim.solver.overlap_mode == 2
+        sim.advance(260)
+        chosen = sim.solver.overlap_chosen
+        assert sim.solver.timings()["overlapped_steps"] == 100 + (60 if chosen else 0)
+        with pytest.raises(ValueError, match="overlap_mode"):
+            sim.solver.overlap_mode = 3
+    finally:
+        _core.set_threads(before)

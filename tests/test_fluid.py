@@ -309,6 +309,41 @@ def test_force_planes_leave_the_bits(precision):
         _core.set_threads(n0)
 
 
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
+def test_split_step_gives_the_bits_of_run(precision):
+    # run_split: the coupled solver's overlap path. One step in segments of x planes that the
+    # threads claim as they come free, the ghosts of the segments' end planes exchanged before
+    # and after them, some planes held back. At 1, 2 and 3 threads, periodic and walled, both
+    # parities, hold arcs inside the box, across the periodic wrap, of one plane, of none and of
+    # all but one, every step's populations must be those of run(1).
+    walls = {"lower": (0.01, 0.0, 0.0), "upper": (0.0, -0.01, 0.0)}
+    shape = (23, 16, 67)  # above kParallelMinNodes: the planes split between the threads
+    rng = np.random.default_rng(12)
+    force = 1e-4 * rng.standard_normal((*shape, 3))
+    n0 = _core.max_threads()
+    try:
+        for threads in (1, 2, 3):
+            _core.set_threads(threads)
+            for hold in ((5, 7), (19, 9), (0, 1), (3, 0), (8, 22)):
+                for wall in (None, walls):
+                    pair = []
+                    for _ in range(2):
+                        fl = _random_periodic(precision, "trt", shape=shape)
+                        if wall is not None:
+                            fl.core.set_walls_z(True, wall["lower"], wall["upper"])
+                        fl.force[...] = force
+                        pair.append(fl)
+                    for step in range(3):
+                        pair[0].core.run(1)
+                        st = pair[1].core.run_split(*hold)
+                        assert st.code == 0 and st.steps_done == 1
+                        same = np.array_equal(pair[1].populations(), pair[0].populations())
+                        assert same, (threads, hold, wall is not None, step)
+                    assert pair[1].time_step == pair[0].time_step == 3
+    finally:
+        _core.set_threads(n0)
+
+
 @pytest.mark.parametrize("steps", [6, 7])
 def test_node_macroscopic_matches_macroscopic_at_both_parities(steps):
     fl = Fluid((5, 4, 6), 0.8, walls={"lower": (0.01, 0, 0), "upper": (0, -0.01, 0)})

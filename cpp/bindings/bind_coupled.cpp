@@ -73,9 +73,19 @@ void bind_solver(nb::module_& m, const char* name) {
              d["interpolate_s"] = t.interpolate;
              d["classify_s"] = t.classify;
              d["steps"] = t.steps;
+             d["overlapped_steps"] = t.overlapped_steps;
              return d;
            })
       .def("reset_timings", &S::reset_timings)
+      .def_prop_rw(
+          "overlap_mode", [](const S& s) { return static_cast<int>(s.overlap()); },
+          [](S& s, int mode) {
+            if (mode < 0 || mode > 2) throw nb::value_error("overlap_mode must be 0, 1 or 2");
+            s.set_overlap(static_cast<rbcflow::coupled::Overlap>(mode));
+          },
+          "0 off, 1 on, 2 auto (the default): overlap the membrane and the spreading with the "
+          "fluid; the same bits either way.")
+      .def_prop_ro("overlap_chosen", &S::overlap_chosen)
       .def_prop_ro("support_block_nodes", &S::support_block_nodes)
       .def(
           "restore",

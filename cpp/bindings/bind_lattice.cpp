@@ -82,6 +82,14 @@ void bind_one(nb::module_& m, const char* name) {
            "Only x planes first .. first + count - 1 (periodic) hold a force; the rest must be "
            "exactly +0 (their collisions skip it, same bits).")
       .def(
+          "run_split",
+          [](L& l, int hold_first, int hold_count) {
+            nb::gil_scoped_release release;
+            return l.run_split(hold_first, hold_count);
+          },
+          nb::arg("hold_first"), nb::arg("hold_count"),
+          "One step through the coupled solver's split path (same bits as run(1)).")
+      .def(
           "run",
           [](L& l, std::int64_t n) {
             nb::gil_scoped_release release;

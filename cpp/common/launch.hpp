@@ -10,9 +10,11 @@ namespace rbcflow {
 using index_t = std::int64_t;
 
 // Calls body(i) for i in [0, n) on the OpenMP team, static schedule (deterministic partition).
+// Inside an active parallel region (the coupled solver runs the membrane on one thread of its
+// team while the others sweep the fluid) the loop runs on the calling thread alone.
 template <class Body>
 inline void launch(index_t n, Body&& body) {
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (!omp_in_parallel())
   for (index_t i = 0; i < n; ++i) body(i);
 }
 
@@ -27,9 +29,11 @@ inline void launch_serial(index_t n, Body&& body) {
 // region per loop cost as much as the loop. Inside the region, team_for splits a loop over the
 // team with the same static partition as launch (a barrier at its end); team_for_nowait lets
 // the threads go on to the next loop, for loops that do not depend on each other.
+// A region opened inside an active one runs on the calling thread alone, whatever the
+// runtime's nesting setting.
 template <class Region>
 inline void parallel_region(Region&& region) {
-#pragma omp parallel
+#pragma omp parallel if (!omp_in_parallel())
   region();
 }
 

@@ -34,10 +34,18 @@ enum StopCode : int {
   kVertexLeftBox = 4,
 };
 
+// Whether run() overlaps the membrane and the spreading with the fluid (docs/performance.md,
+// "Overlapping the membrane with the fluid"). The bits are the same either way, so Auto may
+// choose by the clock: it times blocks of steps both ways, alternated, keeps the faster, and
+// times them again now and then (the machine's speed drifts).
+enum class Overlap : int { Off = 0, On = 1, Auto = 2 };
+
 // Wall time spent in each part of the step since construction (or reset), seconds.
 struct StepTimings {
+  // With the overlap (CoupledSolver::run) membrane and spread are thread 0's time inside the
+  // fluid's: fluid is then the wall time of the whole overlapped phase.
   double fluid = 0, membrane = 0, spread = 0, interpolate = 0, classify = 0;
-  std::int64_t steps = 0;
+  std::int64_t steps = 0, overlapped_steps = 0;
 };
 
 struct RunStatus {
@@ -153,37 +161,70 @@ class CoupledSolver {
     const std::uint8_t* phase = lat_.phase_data();
     for (std::int64_t s = 0; s < n_steps; ++s) {
       const auto t0 = clock::now();
-      compute_forces();
-      const auto t1 = clock::now();
-      // The supports of this step's vertices: spreading now and interpolation after the LBM
-      // step both act at these positions. The background force goes back where the last step
-      // spread vertex forces: row by row over the last block (inside the spreading's parallel
-      // region), or vertex by vertex after a cell as large as the box (rare).
-      const bool restore_rows = have_spread_ && prev_.valid;
-      if (have_spread_ && !prev_.valid)
-        for_each_support(x_spread_.data(),
-                         [&](std::int64_t idx) { set_background_force(force, phase, idx); });
-      if (!build_and_spread(force, phase, restore_rows)) {
-        if (restore_rows)
-          launch(prev_.b[0] * prev_.b[1],
-                 [&](index_t row) { restore_row(prev_, row, force, phase); });
-        ibm::spread_forces<T>(grid_, kernel_, nv_, x_.data(), f_.data(), force);
-      }
-      x_spread_ = x_;
-      have_spread_ = true;
-      const auto t2 = clock::now();
+      auto t1 = t0, t2 = t0;
+      lattice::StepStatus ls{};
+      bool overlapped = false;
+      int hold_first = 0, hold_count = 0;
+      // (Auto, once it has chosen not to, skips even the test.)
+      const bool consider = overlap_ == Overlap::On ||
+                            (overlap_ == Overlap::Auto && (tune_block_ < kTuneBlocks || auto_on_));
+      const bool eligible = consider && overlap_planes(hold_first, hold_count);
+      if (eligible && overlap_wanted()) {
+        // The membrane and the spreading on thread 0, while the others sweep the planes beyond
+        // the cell's reach; then all sweep the rest (docs/performance.md, "Overlapping the
+        // membrane with the fluid"). The same bits as the sequential step below.
+        const bool restore_rows = have_spread_;  // overlap_planes: the last block is valid
+        parallel_region([&] {
+          if (thread_num() == 0) {
+            compute_forces();
+            t1 = clock::now();
+            spread(force, phase, restore_rows);
+            if (body_.empty() && cur_.valid)
+              lat_.set_force_planes(static_cast<int>(ibm::wrap(cur_.lo[0], grid_.nx)),
+                                    static_cast<int>(cur_.b[0]));
+            lat_.split_release_held();
+            t2 = clock::now();
+          } else if (thread_num() == 1) {
+            lat_.split_setup(hold_first, hold_count, !body_.empty());
+          }
+          lat_.split_work();
+#pragma omp barrier
+          const lattice::StepStatus r = lat_.split_end();
+#pragma omp master
+          ls = r;
+        });
+        x_spread_ = x_;
+        have_spread_ = true;
+        overlapped = true;
+        ++timings_.overlapped_steps;
+      } else {
+        compute_forces();
+        t1 = clock::now();
+        // The supports of this step's vertices: spreading now and interpolation after the LBM
+        // step both act at these positions. The background force goes back where the last step
+        // spread vertex forces: row by row over the last block (inside the spreading's parallel
+        // region), or vertex by vertex after a cell as large as the box (rare).
+        const bool restore_rows = have_spread_ && prev_.valid;
+        if (have_spread_ && !prev_.valid)
+          for_each_support(x_spread_.data(),
+                           [&](std::int64_t idx) { set_background_force(force, phase, idx); });
+        spread(force, phase, restore_rows);
+        x_spread_ = x_;
+        have_spread_ = true;
+        t2 = clock::now();
 
-      // Without a body force the field is zero beyond this step's support block (the last
-      // block's rows were restored above): the other planes' collisions need not read it.
-      if (body_.empty() && cur_.valid && have_spread_)
-        lat_.set_force_planes(static_cast<int>(ibm::wrap(cur_.lo[0], grid_.nx)),
-                              static_cast<int>(cur_.b[0]));
-      const lattice::StepStatus ls = lat_.run(1);
+        // Without a body force the field is zero beyond this step's support block (the last
+        // block's rows were restored above): the other planes' collisions need not read it.
+        if (body_.empty() && cur_.valid)
+          lat_.set_force_planes(static_cast<int>(ibm::wrap(cur_.lo[0], grid_.nx)),
+                                static_cast<int>(cur_.b[0]));
+        ls = lat_.run(1);
+      }
       lat_.set_force_planes(0, grid_.nx);
       const auto t3 = clock::now();
       timings_.membrane += seconds(t0, t1);
       timings_.spread += seconds(t1, t2);
-      timings_.fluid += seconds(t2, t3);
+      timings_.fluid += seconds(overlapped ? t0 : t2, t3);
       st.max_mach = ls.max_mach;
       if (ls.code != 0) {
         st.code = ls.code;
@@ -194,6 +235,7 @@ class CoupledSolver {
       std::swap(prev_, cur_);
       const auto t4 = clock::now();
       timings_.interpolate += seconds(t3, t4);
+      if (overlap_ == Overlap::Auto) tune(eligible, overlapped, seconds(t0, t4));
       ++steps_;
       ++timings_.steps;
       ++st.steps_done;
@@ -214,6 +256,18 @@ class CoupledSolver {
   }
 
   const StepTimings& timings() const { return timings_; }
+
+  // Off: every part runs on the whole team in turn. Auto (the default) restarts its timing.
+  void set_overlap(Overlap mode) {
+    overlap_ = mode;
+    tune_block_ = 0;
+    tune_steps_ = 0;
+    tune_sum_ = 0.0;
+    since_tune_ = 0;
+  }
+  Overlap overlap() const { return overlap_; }
+  // Auto's current choice: true while it overlaps (also while it is timing both ways).
+  bool overlap_chosen() const { return auto_on_; }
 
   // Lattice nodes the last step's spreading and interpolation passed over (the rows' z ranges of
   // the support block; 0 when the cell spans the box and the direct path ran): what the
@@ -440,6 +494,78 @@ class CoupledSolver {
     return blk.valid;
   }
 
+  // Auto's blocks of steps: kTuneBlocks of kTuneSteps, off and on in the order ABBA ABBA (a
+  // linear drift of the machine cancels), every kRetuneSteps steps; only steps that can
+  // overlap count. Blocks of 25 steps last 10-100 ms on the examples' cells.
+  static constexpr int kTuneSteps = 25, kTuneBlocks = 8;
+  static constexpr std::int64_t kRetuneSteps = 20000;
+  bool tune_block_on(int b) const { return ((b + 1) / 2) % 2 == 1; }
+  bool overlap_wanted() const {
+    if (overlap_ != Overlap::Auto) return overlap_ == Overlap::On;
+    return tune_block_ < kTuneBlocks ? tune_block_on(tune_block_) : auto_on_;
+  }
+  void tune(bool eligible, bool overlapped, double step_seconds) {
+    if (tune_block_ >= kTuneBlocks) {
+      if (++since_tune_ >= kRetuneSteps) {
+        tune_block_ = 0;
+        since_tune_ = 0;
+      }
+      return;
+    }
+    if (!eligible || overlapped != tune_block_on(tune_block_)) return;
+    tune_sum_ += step_seconds;
+    if (++tune_steps_ < kTuneSteps) return;
+    tune_time_[tune_block_] = tune_sum_ / kTuneSteps;
+    tune_sum_ = 0.0;
+    tune_steps_ = 0;
+    if (++tune_block_ < kTuneBlocks) return;
+    // The median block of each kind (the mean of the middle two of four).
+    double off[kTuneBlocks / 2], on[kTuneBlocks / 2];
+    int n_off = 0, n_on = 0;
+    for (int b = 0; b < kTuneBlocks; ++b) (tune_block_on(b) ? on[n_on++] : off[n_off++]) = tune_time_[b];
+    std::sort(off, off + n_off);
+    std::sort(on, on + n_on);
+    auto_on_ = on[1] + on[2] < off[1] + off[2];
+  }
+
+  // The block's spreading, or the direct one (a cell as large as the box along y or z).
+  void spread(T* force, const std::uint8_t* phase, bool restore_rows) {
+    if (!build_and_spread(force, phase, restore_rows)) {
+      if (restore_rows)
+        launch(prev_.b[0] * prev_.b[1], [&](index_t row) { restore_row(prev_, row, force, phase); });
+      ibm::spread_forces<T>(grid_, kernel_, nv_, x_.data(), f_.data(), force);
+    }
+  }
+
+  // Whether this step overlaps the membrane with the fluid, and the x planes it must hold back
+  // until the spreading is done (hold_first .. hold_first + hold_count - 1, unwrapped): those
+  // of this step's supports and of the last step's block, whose rows the spreading restores,
+  // and one more on either side. With no force outside them (or only the body force, which
+  // the spreading does not touch there) the other planes' collisions do not depend on this
+  // step's membrane. Needs two threads, a lattice large enough for run() to use them, the last
+  // block (when there was a last spreading) and two free planes.
+  bool overlap_planes(int& hold_first, int& hold_count) const {
+    if (max_threads() < 2 || !lat_.parallel_step() || (have_spread_ && !prev_.valid)) return false;
+    const int W = static_cast<int>(kernel_);
+    std::int64_t lo = ibm::support_first(kernel_, x_[0]), hi = lo;
+    for (std::int64_t v = 0; v < nv_; ++v) {
+      const std::int64_t f = ibm::support_first(kernel_, x_[3 * v]);
+      lo = std::min(lo, f);
+      hi = std::max(hi, f);
+    }
+    hi += W - 1;
+    if (have_spread_) {
+      lo = std::min(lo, prev_.lo[0]);
+      hi = std::max(hi, prev_.lo[0] + prev_.b[0] - 1);
+    }
+    lo -= 1;
+    hi += 1;
+    if (hi - lo + 1 > std::int64_t(grid_.nx) - 2) return false;
+    hold_first = static_cast<int>(ibm::wrap(lo, grid_.nx));
+    hold_count = static_cast<int>(hi - lo + 1);
+    return true;
+  }
+
   // What the vertices' move found: all positions finite, and (with walls) every vertex still at
   // least half a kernel width inside them.
   struct VertexCheck {
@@ -590,6 +716,11 @@ class CoupledSolver {
   std::vector<std::int64_t> inside_, previous_;
   std::int64_t steps_ = 0;
   bool have_spread_ = false;
+  Overlap overlap_ = Overlap::Auto;
+  int tune_block_ = 0, tune_steps_ = 0;  // Auto: the block being timed (kTuneBlocks: done)
+  double tune_sum_ = 0.0, tune_time_[kTuneBlocks] = {};
+  std::int64_t since_tune_ = 0;
+  bool auto_on_ = false;
   StepTimings timings_;
 };
 

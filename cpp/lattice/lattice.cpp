@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <thread>
 #include <type_traits>
 
 #include "lattice/launch_lines.hpp"
@@ -541,9 +542,7 @@ void Lattice<T>::step_even(std::vector<Scratch>& scratch) {
 template <class T>
 template <Collision C>
 void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
-  T* f = f_.data();
-  const std::int64_t n = stride_;
-  const int nx = nx_, ny = ny_;
+  const int nx = nx_;
   // The sweep of x plane i reads and writes the ghosts of planes i - 1, i and i + 1 (periodic in
   // x): the ghosts of a plane are filled before the plane before it is swept, and returned once
   // the plane after it is, so that both passes find the plane's lines still in cache (as a
@@ -552,32 +551,11 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
   // returned after one.
   auto fill_plane = [&](int i) { exchange_ghosts<true>(i); };
   auto return_plane = [&](int i) { exchange_ghosts<false>(i); };
-  auto sweep_plane_as = [&](int i, Scratch& s, auto forced) {
-    constexpr bool kForced = decltype(forced)::value;
-    T* slot[Q];
-    // Population q arriving at x left x - c_q, where it sits in slot opp(q); after collision it
-    // goes to slot q of x + c_q. Population opp(q) arrives from the same place (slot q of
-    // x + c_q): one pointer per slot, slot[q] at x + c_q for the run's first position.
-    // The lines at the y edges (their y neighbours wrap): their nodes alone, no ghosts.
-    for (int j : {0, ny - 1}) {
-      for (int q = 0; q < Q; ++q)
-        slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), wrap_y(j + cy[q]))) + cz[q];
-      collide_run<C, Swap::Stream, kForced>(slot, spos(line_of(i, j)), nz_, s);
-      if (ny == 1) break;
-    }
-    // Lines 1 .. ny - 2: one pointer offset for every position, ghosts included, from the first
-    // line's k = -1 to the last one's k = nz.
-    if (ny > 2) {
-      for (int q = 0; q < Q; ++q)
-        slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), 1 + cy[q])) - 1 + cz[q];
-      collide_run<C, Swap::Stream, kForced>(slot, spos(line_of(i, 1)) - 1, (ny - 2) * lz_, s);
-    }
-  };
   auto sweep_plane = [&](int i, Scratch& s) {
     if (plane_forced(i))
-      sweep_plane_as(i, s, std::true_type{});
+      sweep_plane_odd<C, 1>(i, s);
     else
-      sweep_plane_as(i, s, std::false_type{});
+      sweep_plane_odd<C, 0>(i, s);
   };
 #pragma omp parallel if (parallel_step())
   {
@@ -600,6 +578,220 @@ void Lattice<T>::step_odd(std::vector<Scratch>& scratch) {
       if (last != first) return_plane(last);
     }
   }
+}
+
+// One x plane of the streaming step, with the force read (Mode 1) or taken as +0 (Mode 0).
+template <class T>
+template <Collision C, int Mode>
+void Lattice<T>::sweep_plane_odd(int i, Scratch& s) {
+  constexpr bool kForced = Mode == 1;
+  T* f = f_.data();
+  const std::int64_t n = stride_;
+  const int ny = ny_;
+  T* slot[Q];
+  // Population q arriving at x left x - c_q, where it sits in slot opp(q); after collision it
+  // goes to slot q of x + c_q. Population opp(q) arrives from the same place (slot q of
+  // x + c_q): one pointer per slot, slot[q] at x + c_q for the run's first position.
+  // The lines at the y edges (their y neighbours wrap): their nodes alone, no ghosts.
+  for (int j : {0, ny - 1}) {
+    for (int q = 0; q < Q; ++q)
+      slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), wrap_y(j + cy[q]))) + cz[q];
+    collide_run<C, Swap::Stream, kForced>(slot, spos(line_of(i, j)), nz_, s);
+    if (ny == 1) break;
+  }
+  // Lines 1 .. ny - 2: one pointer offset for every position, ghosts included, from the first
+  // line's k = -1 to the last one's k = nz.
+  if (ny > 2) {
+    for (int q = 0; q < Q; ++q)
+      slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), 1 + cy[q])) - 1 + cz[q];
+    collide_run<C, Swap::Stream, kForced>(slot, spos(line_of(i, 1)) - 1, (ny - 2) * lz_, s);
+  }
+}
+
+// The planes s0 .. s0 + len - 1 (periodic) of the local step: positions in chunks as in
+// step_even (within a plane the chunks' boundaries do not change what a node computes).
+template <class T>
+template <Collision C, int Mode>
+void Lattice<T>::sweep_planes_even(int s0, int len, Scratch& s) {
+  T* f = f_.data();
+  const std::int64_t n = stride_, plane = std::int64_t(ny_) * lz_;
+  // A segment that wraps is two runs of positions.
+  const int first_len = std::min(len, nx_ - s0);
+  const int runs[2][2] = {{s0, first_len}, {0, len - first_len}};
+  for (const auto& r : runs) {
+    if (r[1] <= 0) continue;
+    const std::int64_t begin = head_ + r[0] * plane, end = begin + r[1] * plane;
+    for (std::int64_t p0 = begin; p0 < end; p0 += kChunk) {
+      T* slot[Q];
+      for (int q = 0; q < Q; ++q) slot[q] = f + q * n + p0;
+      const std::int64_t len_c = std::min<std::int64_t>(kChunk, end - p0);
+      bool forced = Mode == 1;
+      if constexpr (Mode == 2)
+        forced = plane_forced((p0 - head_) / plane) || plane_forced((p0 - head_ + len_c - 1) / plane);
+      if (forced)
+        collide_run<C, Swap::Local, true>(slot, p0, len_c, s);
+      else
+        collide_run<C, Swap::Local, false>(slot, p0, len_c, s);
+    }
+  }
+}
+
+// A segment of the split step. Odd parity: the ghosts of its end planes were filled in
+// split_setup and are returned in split_end (their neighbours lie in other segments, which
+// other threads sweep meanwhile); those of its inner planes are filled just ahead of the sweep
+// and returned just behind it, as in step_odd, while the lines are in cache.
+template <class T>
+template <Collision C>
+void Lattice<T>::sweep_segment(int s0, int len, int forced_mode, Scratch& s) {
+  if (!odd_) {
+    if (forced_mode == 0) sweep_planes_even<C, 0>(s0, len, s);
+    else if (forced_mode == 1) sweep_planes_even<C, 1>(s0, len, s);
+    else sweep_planes_even<C, 2>(s0, len, s);
+    return;
+  }
+  auto plane = [&](int r) { return wrap_x(s0 + r); };
+  auto sweep = [&](int i) {
+    if (forced_mode == 1 || (forced_mode == 2 && plane_forced(i)))
+      sweep_plane_odd<C, 1>(i, s);
+    else
+      sweep_plane_odd<C, 0>(i, s);
+  };
+  if (len >= 3) exchange_ghosts<true>(plane(1));
+  for (int r = 0; r < len; ++r) {
+    if (r >= 1 && r + 1 <= len - 2) exchange_ghosts<true>(plane(r + 1));
+    sweep(plane(r));
+    if (r - 1 >= 1 && r - 1 <= len - 2) exchange_ghosts<false>(plane(r - 1));
+  }
+}
+
+template <class T>
+void Lattice<T>::reset_stability() {
+  for (auto& s : scratch_) {
+    s.max_usq = 0.0;
+    s.n_nan = 0;
+    s.n_fast = 0;
+  }
+}
+
+// After a step: the parity flips and the threads' stability counters are summed (a max and two
+// counts: the same for any partition of the nodes).
+template <class T>
+StepStatus Lattice<T>::finish_step() {
+  odd_ = !odd_;
+  ++time_step_;
+  std::int64_t n_nan = 0, n_fast = 0;
+  double max_usq = 0.0;
+  for (const auto& s : scratch_) {
+    n_nan += s.n_nan;
+    n_fast += s.n_fast;
+    if (s.max_usq > max_usq) max_usq = s.max_usq;
+  }
+  const double mach = std::sqrt(3.0 * max_usq);
+  if (n_nan > 0) return {1, 1, mach};
+  if (n_fast > 0) return {1, 2, mach};
+  return {1, 0, mach};
+}
+
+template <class T>
+void Lattice<T>::split_setup(int hold_first, int hold_count, bool free_forced) {
+  const std::size_t nthreads = static_cast<std::size_t>(omp_get_max_threads());
+  if (scratch_.size() < nthreads) {
+    scratch_.resize(nthreads);
+    for (auto& sc : scratch_) sc.chunk.resize(kChunk);
+  }
+  reset_stability();
+  split_free_forced_ = free_forced;
+  const int team = std::max(1, omp_get_num_threads());
+  hold_count = std::max(0, std::min(hold_count, nx_));
+  const int h0 = ((hold_first % nx_) + nx_) % nx_;
+  seg_first_.clear();
+  seg_len_.clear();
+  // Each arc in up to two segments per thread, of at least two planes: enough pieces for the
+  // threads to share the free arc while one of them is busy with the membrane, few enough that
+  // the end planes' ghost passes (outside the cache-friendly order) stay a small part.
+  auto cut = [&](int first, int count) {
+    if (count <= 0) return;
+    const int pieces = std::max(1, std::min(2 * team, count / 2));
+    for (int p = 0; p < pieces; ++p) {
+      const int a = int(std::int64_t(count) * p / pieces), b = int(std::int64_t(count) * (p + 1) / pieces);
+      seg_first_.push_back((first + a) % nx_);
+      seg_len_.push_back(b - a);
+    }
+  };
+  cut((h0 + hold_count) % nx_, nx_ - hold_count);
+  seg_free_ = static_cast<int>(seg_first_.size());
+  cut(h0, hold_count);
+  seg_edges_.clear();
+  for (std::size_t g = 0; g < seg_first_.size(); ++g) {
+    seg_edges_.push_back(seg_first_[g]);
+    if (seg_len_[g] > 1) seg_edges_.push_back((seg_first_[g] + seg_len_[g] - 1) % nx_);
+  }
+  split_odd_ = odd_;
+  if (odd_)
+    for (int i : seg_edges_) exchange_ghosts<true>(i);
+  split_next_.store(0, std::memory_order_relaxed);
+  split_ready_.store(true, std::memory_order_release);
+}
+
+namespace {
+// Waits for another thread of the team to set flag: a short spin (the wait is usually a few
+// microseconds), then yielding the core, so that with more threads than cores the thread
+// being waited for gets to run.
+void wait_for(const std::atomic<bool>& flag) {
+  for (int spin = 0; !flag.load(std::memory_order_acquire); ++spin)
+    if (spin > 2000) std::this_thread::yield();
+}
+}  // namespace
+
+template <class T>
+void Lattice<T>::split_work() {
+  wait_for(split_ready_);
+  Scratch& s = scratch_[static_cast<std::size_t>(omp_get_thread_num())];
+  const int nseg = static_cast<int>(seg_first_.size());
+  for (;;) {
+    const int g = split_next_.fetch_add(1, std::memory_order_relaxed);
+    if (g >= nseg) break;
+    if (g >= seg_free_)
+      wait_for(split_held_);
+    const int mode = g < seg_free_ ? (split_free_forced_ ? 1 : 0) : 2;
+    if (collision_ == Collision::BGK)
+      sweep_segment<Collision::BGK>(seg_first_[g], seg_len_[g], mode, s);
+    else
+      sweep_segment<Collision::TRT>(seg_first_[g], seg_len_[g], mode, s);
+  }
+}
+
+template <class T>
+StepStatus Lattice<T>::split_end() {
+  // Every segment is swept (the caller's barrier): the end planes' ghosts go back.
+  // (The parity as split_setup saw it: the single below flips odd_ while other threads may
+  // not have reached this loop yet, and every thread must meet the same worksharing loops.)
+  const std::int64_t ne = split_odd_ ? static_cast<std::int64_t>(seg_edges_.size()) : 0;
+#pragma omp for schedule(static)
+  for (std::int64_t e = 0; e < ne; ++e) exchange_ghosts<false>(seg_edges_[static_cast<std::size_t>(e)]);
+#pragma omp single
+  {
+    split_status_ = finish_step();
+    split_ready_.store(false, std::memory_order_relaxed);
+    split_held_.store(false, std::memory_order_relaxed);
+  }
+  return split_status_;
+}
+
+template <class T>
+StepStatus Lattice<T>::run_split(int hold_first, int hold_count) {
+  StepStatus st{};
+#pragma omp parallel if (parallel_step())
+  {
+    if (omp_get_thread_num() == 0) split_setup(hold_first, hold_count, true);
+    if (omp_get_thread_num() == omp_get_num_threads() - 1) split_release_held();
+    split_work();
+#pragma omp barrier
+    const StepStatus r = split_end();
+#pragma omp master
+    st = r;
+  }
+  return st;
 }
 
 template <class T>

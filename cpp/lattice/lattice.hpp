@@ -22,6 +22,7 @@
 // what they compute never reaches a real node (and their |u|^2 is left out of the stability check).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <vector>
 
@@ -90,6 +91,30 @@ class Lattice {
     force_n_ = count < 0 ? 0 : (count > nx_ ? nx_ : count);
   }
 
+  // One step in segments of x planes that the threads of an enclosing parallel region claim as
+  // they come free: the coupled solver's overlap of the membrane and the spreading with the
+  // fluid (docs/performance.md, "Overlapping the membrane with the fluid"). The planes
+  // hold_first .. hold_first + hold_count - 1 (periodic) are held back until
+  // split_release_held(): there the caller writes the force meanwhile. The other planes are
+  // swept at once, reading the force when free_forced, taking it as +0 otherwise (the caller
+  // promises it is +0 there, as for set_force_planes); the held planes follow
+  // set_force_planes as in run(). Every node's update is the one run(1) makes, and the
+  // stability reduction is a max and two counts, so the bits are those of run(1) whatever
+  // thread sweeps what. The sequence, on every thread of the region:
+  //   split_setup (one thread; the others may start split_work at once), split_work,
+  //   a barrier, split_end (all threads: its loops have their own barriers).
+  // Nothing else may touch the populations in between; the caller may read them in planes at
+  // least two planes outside the free ones (the sweeps of a plane touch its neighbours).
+  void split_setup(int hold_first, int hold_count, bool free_forced);
+  void split_release_held() { split_held_.store(true, std::memory_order_release); }
+  void split_work();
+  StepStatus split_end();
+  // One step through the split path on a team of its own (the held planes released at once,
+  // the force read everywhere): the same bits as run(1), for the tests and the benchmarks.
+  StepStatus run_split(int hold_first, int hold_count);
+  // Whether run() uses a team of threads on this lattice (below this size a step is serial).
+  bool parallel_step() const { return n_ >= kParallelMinNodes; }
+
   std::int64_t time_step() const { return time_step_; }
   void set_time_step(std::int64_t t) { time_step_ = t; }
 
@@ -131,7 +156,6 @@ class Lattice {
   // Below this many nodes a step runs on the calling thread alone (same bits either way):
   // 16^3 nodes take about 40 us per step, comparable with an OpenMP fork/join.
   static constexpr std::int64_t kParallelMinNodes = 16384;
-  bool parallel_step() const { return n_ >= kParallelMinNodes; }
   std::int64_t line_of(int i, int j) const { return std::int64_t(i) * ny_ + j; }
   // Node index (the force, phase and user-facing arrays: x-major, no ghosts) of (i, j, 0).
   std::int64_t line_index(int i, int j) const { return line_of(i, j) * nz_; }
@@ -159,6 +183,15 @@ class Lattice {
   void step_even(std::vector<Scratch>& scratch);
   template <Collision C>
   void step_odd(std::vector<Scratch>& scratch);
+  // The split step's segments (split_setup): first plane and count, the free ones first.
+  template <Collision C>
+  void sweep_segment(int s0, int len, int forced_mode, Scratch& s);
+  template <Collision C, int Mode>
+  void sweep_planes_even(int s0, int len, Scratch& s);
+  template <Collision C, int Mode>
+  void sweep_plane_odd(int i, Scratch& s);
+  void reset_stability();
+  StepStatus finish_step();
 
   int nx_, ny_, nz_;
   std::int64_t n_;
@@ -184,6 +217,15 @@ class Lattice {
   bool odd_ = false;  // storage parity: true after an even-parity (local) step
   std::int64_t time_step_ = 0;
   std::vector<Scratch> scratch_;
+  std::vector<int> seg_first_, seg_len_, seg_edges_;  // seg_edges_: the segments' end planes
+  int seg_free_ = 0;            // segments [0, seg_free_) are free, the rest held
+  bool split_free_forced_ = false;
+  bool split_odd_ = false;  // the parity of the split step under way
+  std::atomic<int> split_next_{0};   // the next segment to claim
+  // Two flags, not one state: the release may come before the setup is done.
+  std::atomic<bool> split_ready_{false};  // split_setup is done: the segments may be claimed
+  std::atomic<bool> split_held_{false};   // split_release_held: the held ones may be swept
+  StepStatus split_status_{0, 0, 0.0};
 };
 
 extern template class Lattice<float>;

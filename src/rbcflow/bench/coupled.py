@@ -84,23 +84,37 @@ def measure(
     bw_before = _cache_bandwidth(footprint)
     sim.set_load(True)
     sim.advance(max(10, steps // 10))  # warm-up: caches, first classification
-    blocks = []
-    for _ in range(max(1, repeats)):
-        sim.solver.reset_timings()
-        t0 = time.perf_counter()
-        sim.advance(steps)
-        wall = time.perf_counter() - t0
-        t = sim.solver.timings()
-        n = t["steps"]
-        parts = {
-            k: t[k] / n
-            for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
-        }
-        blocks.append({"step_s": wall / n, **parts})
+    # Each repeat times the step both ways, in alternating order: with every part on the whole
+    # team in turn (whose fluid is the lattice alone) and with the membrane and the spreading
+    # overlapped with the fluid (CoupledSolver overlap_mode 1; the same bits). The parts are
+    # those of the sequential blocks; run() in its default mode takes the faster way.
+    blocks, overlapped = [], []
+    for r in range(max(1, repeats)):
+        for mode in (0, 1) if r % 2 == 0 else (1, 0):
+            sim.solver.overlap_mode = mode
+            sim.solver.reset_timings()
+            t0 = time.perf_counter()
+            sim.advance(steps)
+            wall = time.perf_counter() - t0
+            t = sim.solver.timings()
+            n = t["steps"]
+            if mode == 0:
+                parts = {
+                    k: t[k] / n
+                    for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
+                }
+                blocks.append({"step_s": wall / n, **parts})
+            elif t["overlapped_steps"] == n:
+                overlapped.append({"step_s": wall / n, "phase_s": t["fluid_s"] / n})
+    sim.solver.overlap_mode = 2
     bw_after = _cache_bandwidth(footprint)
     bw = max(bw_before, bw_after)
     dram = float(_core.lattice.stream_update_bandwidth_GBps(512 << 20, 5))
     best = min(blocks, key=lambda b: b["step_s"])
+    best_overlapped = min(overlapped, key=lambda b: b["step_s"]) if overlapped else None
+    step = best["step_s"]
+    if best_overlapped is not None:
+        step = min(step, best_overlapped["step_s"])
     nv = int(sim.solver.positions.shape[0])
     nt = int(sim.triangles.shape[0])
     block_nodes = int(sim.solver.support_block_nodes)
@@ -120,8 +134,16 @@ def measure(
     return {
         "setup": setup,
         **best,
-        "non_fluid_fraction": 1.0 - best["fluid_s"] / best["step_s"],
+        # the faster way's best step; its share beyond the fluid alone (the sequential
+        # blocks' lattice step)
+        "step_s": step,
+        "step_sequential_s": best["step_s"],
+        "step_overlapped_s": best_overlapped["step_s"] if best_overlapped else None,
+        "overlap_faster": step < best["step_s"],
+        "non_fluid_fraction": 1.0 - best["fluid_s"] / step,
+        "non_fluid_fraction_sequential": 1.0 - best["fluid_s"] / best["step_s"],
         "blocks": blocks,
+        "overlapped_blocks": overlapped,
         "threads": _core.max_threads(),
         "box": list(sim.box.shape),
         "nodes": nodes,
@@ -161,12 +183,19 @@ def main(args: argparse.Namespace) -> int:
         f"{rec['vertices']} vertices, {rec['threads']} threads, {rec['precision']}"
     )
     frac = rec["fraction_of_bound"]
+    seq = rec["step_sequential_s"]
+    print("  parts in turn, each on the whole team:")
     for k in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s"):
         extra = f"  {frac[k]:.2f} of its bound" if k in frac else ""
+        print(f"  {k[:-2]:<12} {1e3 * rec[k]:8.3f} ms  {100 * rec[k] / seq:5.1f} %{extra}")
+    print(f"  {'step':<12} {1e3 * seq:8.3f} ms  (fluid {rec['fluid_mlups']:.1f} MLUPS)")
+    if rec["step_overlapped_s"] is None:
+        print("  overlapped step: not run (one thread, or a lattice run() steps serially)")
+    else:
         print(
-            f"  {k[:-2]:<12} {1e3 * rec[k]:8.3f} ms  {100 * rec[k] / rec['step_s']:5.1f} %{extra}"
+            f"  overlapped   {1e3 * rec['step_overlapped_s']:8.3f} ms  (membrane and spreading "
+            f"beside the fluid; {'faster' if rec['overlap_faster'] else 'slower'})"
         )
-    print(f"  {'step':<12} {1e3 * rec['step_s']:8.3f} ms  (fluid {rec['fluid_mlups']:.1f} MLUPS)")
     print(
         f"  bandwidth {rec['cache_bandwidth_GBps']:.1f} GB/s on arrays of the lattice's size "
         f"({rec['cache_bandwidth_array_bytes'] / 2**20:.1f} MiB), DRAM "
@@ -174,5 +203,8 @@ def main(args: argparse.Namespace) -> int:
         f"{rec['membrane_ns_per_triangle']:.0f} ns per triangle"
     )
     share = 100 * rec["non_fluid_fraction"]
-    print(f"  non-fluid fraction {share:.1f} % (best of {len(rec['blocks'])})")
+    print(
+        f"  step {1e3 * rec['step_s']:.3f} ms, non-fluid fraction {share:.1f} % (best of "
+        f"{len(rec['blocks'])}; sequential {100 * rec['non_fluid_fraction_sequential']:.1f} %)"
+    )
     return 0
