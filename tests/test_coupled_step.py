@@ -279,7 +279,7 @@ def test_overlap_gives_the_bits_of_the_sequential_step(setup, strength, radius, 
     # which switches between the two while it times them) must give the same positions,
     # velocities, populations and force field, at 2 and 3 threads, as one thread.
     before = _core.max_threads()
-    steps = 61  # auto: blocks of 25 steps off, on, on
+    steps = 61  # auto: blocks of 50 steps off, on
     out = {}
     try:
         for threads, mode in ((1, 0), (2, 0), (2, 1), (2, 2), (3, 1), (3, 2)):
@@ -288,7 +288,7 @@ def test_overlap_gives_the_bits_of_the_sequential_step(setup, strength, radius, 
             sim.solver.overlap_mode = mode
             sim.advance(steps)
             t = sim.solver.timings()
-            expect = {0: 0, 1: steps, 2: 36}[mode] if threads > 1 else 0
+            expect = {0: 0, 1: steps, 2: 11}[mode] if threads > 1 else 0
             assert t["overlapped_steps"] == expect, (threads, mode, t["overlapped_steps"])
             out[(threads, mode)] = [
                 np.array(sim.solver.positions),
@@ -305,17 +305,17 @@ def test_overlap_gives_the_bits_of_the_sequential_step(setup, strength, radius, 
 
 
 def test_auto_overlap_times_both_ways_then_keeps_one() -> None:
-    # Auto: 8 blocks of 25 steps, off and on alternated ABBA ABBA (100 steps each way), then the
-    # faster way for every later step until the next timing, 20000 steps on. Which way wins
+    # Auto: 8 blocks of 50 steps, off and on alternated ABBA ABBA (200 steps each way), then the
+    # faster way for every later step until the next timing, 50000 steps on. Which way wins
     # depends on the machine; the protocol does not.
     before = _core.max_threads()
     try:
         _core.set_threads(2)
         sim = _sim_at("shear", "50 1/s", 5, "fp64")
         assert sim.solver.overlap_mode == 2
-        sim.advance(260)
+        sim.advance(460)
         chosen = sim.solver.overlap_chosen
-        assert sim.solver.timings()["overlapped_steps"] == 100 + (60 if chosen else 0)
+        assert sim.solver.timings()["overlapped_steps"] == 200 + (60 if chosen else 0)
         with pytest.raises(ValueError, match="overlap_mode"):
             sim.solver.overlap_mode = 3
     finally:

@@ -184,6 +184,8 @@ class CoupledSolver {
                                     static_cast<int>(cur_.b[0]));
             lat_.split_release_held();
             t2 = clock::now();
+            // (a team of one, should the runtime give fewer threads than asked: it sets up too)
+            if (team_size() == 1) lat_.split_setup(hold_first, hold_count, !body_.empty());
           } else if (thread_num() == 1) {
             lat_.split_setup(hold_first, hold_count, !body_.empty());
           }
@@ -262,7 +264,8 @@ class CoupledSolver {
     overlap_ = mode;
     tune_block_ = 0;
     tune_steps_ = 0;
-    tune_sum_ = 0.0;
+    tune_on_.clear();
+    tune_off_.clear();
     since_tune_ = 0;
   }
   Overlap overlap() const { return overlap_; }
@@ -496,9 +499,11 @@ class CoupledSolver {
 
   // Auto's blocks of steps: kTuneBlocks of kTuneSteps, off and on in the order ABBA ABBA (a
   // linear drift of the machine cancels), every kRetuneSteps steps; only steps that can
-  // overlap count. Blocks of 25 steps last 10-100 ms on the examples' cells.
-  static constexpr int kTuneSteps = 25, kTuneBlocks = 8;
-  static constexpr std::int64_t kRetuneSteps = 20000;
+  // overlap count. Blocks of 50 steps last 20-200 ms on the examples' cells, and the 200 steps
+  // of each way are compared by their median (with 25-step blocks the choice on the four-roll
+  // example and at R = 14 was a coin toss on this machine).
+  static constexpr int kTuneSteps = 50, kTuneBlocks = 8;
+  static constexpr std::int64_t kRetuneSteps = 50000;
   bool tune_block_on(int b) const { return ((b + 1) / 2) % 2 == 1; }
   bool overlap_wanted() const {
     if (overlap_ != Overlap::Auto) return overlap_ == Overlap::On;
@@ -513,19 +518,22 @@ class CoupledSolver {
       return;
     }
     if (!eligible || overlapped != tune_block_on(tune_block_)) return;
-    tune_sum_ += step_seconds;
+    (overlapped ? tune_on_ : tune_off_).push_back(step_seconds);
     if (++tune_steps_ < kTuneSteps) return;
-    tune_time_[tune_block_] = tune_sum_ / kTuneSteps;
-    tune_sum_ = 0.0;
     tune_steps_ = 0;
     if (++tune_block_ < kTuneBlocks) return;
-    // The median block of each kind (the mean of the middle two of four).
-    double off[kTuneBlocks / 2], on[kTuneBlocks / 2];
-    int n_off = 0, n_on = 0;
-    for (int b = 0; b < kTuneBlocks; ++b) (tune_block_on(b) ? on[n_on++] : off[n_off++]) = tune_time_[b];
-    std::sort(off, off + n_off);
-    std::sort(on, on + n_on);
-    auto_on_ = on[1] + on[2] < off[1] + off[2];
+    // The median of each way's step times, not the mean: on this machine single steps take up
+    // to twice as long within seconds (docs/performance.md), and a few such steps in one way's
+    // blocks would decide. The overlap must win by 2 %: on a tie the sequential step, the
+    // simpler path.
+    auto median = [](std::vector<double>& t) {
+      const std::size_t k = t.size() / 2;
+      std::nth_element(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(k), t.end());
+      return t[k];
+    };
+    auto_on_ = median(tune_on_) < 0.98 * median(tune_off_);
+    tune_on_.clear();
+    tune_off_.clear();
   }
 
   // The block's spreading, or the direct one (a cell as large as the box along y or z).
@@ -718,7 +726,7 @@ class CoupledSolver {
   bool have_spread_ = false;
   Overlap overlap_ = Overlap::Auto;
   int tune_block_ = 0, tune_steps_ = 0;  // Auto: the block being timed (kTuneBlocks: done)
-  double tune_sum_ = 0.0, tune_time_[kTuneBlocks] = {};
+  std::vector<double> tune_off_, tune_on_;  // Auto: the timed steps of each way
   std::int64_t since_tune_ = 0;
   bool auto_on_ = false;
   StepTimings timings_;
