@@ -74,7 +74,8 @@ def main() -> int:
     bandwidth.append(_core.lattice.stream_update_bandwidth_GBps(footprint // 2, 100))
     load.append(os.getloadavg()[0])
     print(
-        f"{args.setup}, R = {args.radius:g}, n = {args.frequency}, box {sim.box.shape}, {args.precision}, "
+        f"{args.setup}, R = {args.radius:g}, n = {args.frequency}, box {sim.box.shape}, "
+        f"{args.precision}, "
         f"{args.threads} threads, {args.rounds} rounds x {args.steps} steps; cache bandwidth "
         f"{bandwidth[0]:.1f} / {bandwidth[1]:.1f} GB/s, load {load[0]:.2f} / {load[1]:.2f}"
     )
