@@ -277,36 +277,51 @@ def test_same_bits_for_any_thread_count(precision):
         assert np.array_equal(a, results[0][0]) and np.array_equal(b, results[0][1])
 
 
+WALLS = {"lower": (0.01, 0.0, 0.0), "upper": (0.0, -0.01, 0.0)}
+PLANES_SHAPE = (23, 16, 67)  # above kParallelMinNodes: the planes split between the threads
+
+
+def _thread_counts():
+    # 1, 2 and 3 threads in turn, the count restored after
+    n0 = _core.max_threads()
+    try:
+        for threads in (1, 2, 3):
+            _core.set_threads(threads)
+            yield threads
+    finally:
+        _core.set_threads(n0)
+
+
+def _forced(precision, wall, force):
+    fl = _random_periodic(precision, "trt", shape=force.shape[:3])
+    if wall is not None:
+        fl.core.set_walls_z(True, wall["lower"], wall["upper"])
+    fl.force[...] = force
+    return fl
+
+
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
 def test_force_planes_leave_the_bits(precision):
     # set_force_planes(first, count): the collisions of the other x planes take the force as a
     # constant +0 without reading it. With a force confined to those planes (also across the
     # periodic wrap), at 1, 2 and 3 threads, periodic and walled, odd and even step counts, the
     # populations must be the bits of reading the force everywhere.
-    walls = {"lower": (0.01, 0.0, 0.0), "upper": (0.0, -0.01, 0.0)}
-    shape = (23, 16, 67)  # above kParallelMinNodes: the planes split between the threads
-    rng = np.random.default_rng(11)
-    force = 1e-4 * rng.standard_normal((*shape, 3))
-    n0 = _core.max_threads()
-    try:
-        for threads in (1, 2, 3):
-            _core.set_threads(threads)
-            for first, count in ((5, 7), (19, 9), (0, 1)):  # (19, 9): planes 19-22 and 0-4
-                slab = (np.arange(shape[0]) - first) % shape[0] < count
-                for wall in (None, walls):
-                    for steps in (4, 5):
-                        out = []
-                        for planes in ((0, shape[0]), (first, count)):
-                            fl = _random_periodic(precision, "trt", shape=shape)
-                            if wall is not None:
-                                fl.core.set_walls_z(True, wall["lower"], wall["upper"])
-                            fl.force[...] = np.where(slab[:, None, None, None], force, 0.0)
-                            fl.core.set_force_planes(*planes)
-                            fl.step(steps)
-                            out.append(fl.populations())
-                        assert np.array_equal(out[1], out[0]), (threads, first, wall, steps)
-    finally:
-        _core.set_threads(n0)
+    shape = PLANES_SHAPE
+    force = 1e-4 * np.random.default_rng(11).standard_normal((*shape, 3))
+    for threads in _thread_counts():
+        for first, count in ((5, 7), (19, 9), (0, 1)):  # (19, 9): planes 19-22 and 0-4
+            slab = (np.arange(shape[0]) - first) % shape[0] < count
+            for wall in (None, WALLS):
+                for steps in (4, 5):
+                    out = []
+                    for planes in ((0, shape[0]), (first, count)):
+                        fl = _forced(
+                            precision, wall, np.where(slab[:, None, None, None], force, 0.0)
+                        )
+                        fl.core.set_force_planes(*planes)
+                        fl.step(steps)
+                        out.append(fl.populations())
+                    assert np.array_equal(out[1], out[0]), (threads, first, wall, steps)
 
 
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
@@ -316,32 +331,18 @@ def test_split_step_gives_the_bits_of_run(precision):
     # and after them, some planes held back. At 1, 2 and 3 threads, periodic and walled, both
     # parities, hold arcs inside the box, across the periodic wrap, of one plane, of none and of
     # all but one, every step's populations must be those of run(1).
-    walls = {"lower": (0.01, 0.0, 0.0), "upper": (0.0, -0.01, 0.0)}
-    shape = (23, 16, 67)  # above kParallelMinNodes: the planes split between the threads
-    rng = np.random.default_rng(12)
-    force = 1e-4 * rng.standard_normal((*shape, 3))
-    n0 = _core.max_threads()
-    try:
-        for threads in (1, 2, 3):
-            _core.set_threads(threads)
-            for hold in ((5, 7), (19, 9), (0, 1), (3, 0), (8, 22)):
-                for wall in (None, walls):
-                    pair = []
-                    for _ in range(2):
-                        fl = _random_periodic(precision, "trt", shape=shape)
-                        if wall is not None:
-                            fl.core.set_walls_z(True, wall["lower"], wall["upper"])
-                        fl.force[...] = force
-                        pair.append(fl)
-                    for step in range(3):
-                        pair[0].core.run(1)
-                        st = pair[1].core.run_split(*hold)
-                        assert st.code == 0 and st.steps_done == 1
-                        same = np.array_equal(pair[1].populations(), pair[0].populations())
-                        assert same, (threads, hold, wall is not None, step)
-                    assert pair[1].time_step == pair[0].time_step == 3
-    finally:
-        _core.set_threads(n0)
+    force = 1e-4 * np.random.default_rng(12).standard_normal((*PLANES_SHAPE, 3))
+    for threads in _thread_counts():
+        for hold in ((5, 7), (19, 9), (0, 1), (3, 0), (8, 22)):
+            for wall in (None, WALLS):
+                ref, split = _forced(precision, wall, force), _forced(precision, wall, force)
+                for step in range(3):
+                    ref.core.run(1)
+                    st = split.core.run_split(*hold)
+                    assert st.code == 0 and st.steps_done == 1
+                    same = np.array_equal(split.populations(), ref.populations())
+                    assert same, (threads, hold, wall is not None, step)
+                assert split.time_step == ref.time_step == 3
 
 
 @pytest.mark.parametrize("steps", [6, 7])
