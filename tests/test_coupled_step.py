@@ -316,6 +316,12 @@ def test_auto_overlap_times_both_ways_then_keeps_one() -> None:
         sim.advance(460)
         chosen = sim.solver.overlap_chosen
         assert sim.solver.timings()["overlapped_steps"] == 200 + (60 if chosen else 0)
+        # The choice is the one its own record of the timing gives: the overlap only with a
+        # median step at least 2 % below the sequential one's.
+        tune = sim.solver.last_tune
+        print(f"auto: {tune}, chose {'on' if chosen else 'off'}")
+        assert all(v > 0.0 for v in tune.values())
+        assert chosen == (tune["median_on_s"] < 0.98 * tune["median_off_s"])
         with pytest.raises(ValueError, match="overlap_mode"):
             sim.solver.overlap_mode = 3
     finally:

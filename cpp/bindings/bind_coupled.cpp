@@ -86,6 +86,18 @@ void bind_solver(nb::module_& m, const char* name) {
           "0 off, 1 on, 2 auto (the default): overlap the membrane and the spreading with the "
           "fluid; the same bits either way.")
       .def_prop_ro("overlap_chosen", &S::overlap_chosen)
+      .def_prop_ro(
+          "last_tune",
+          [](const S& s) {
+            const auto& r = s.last_tune();
+            nb::dict d;
+            d["mean_on_s"] = r.mean_on;
+            d["mean_off_s"] = r.mean_off;
+            d["median_on_s"] = r.median_on;
+            d["median_off_s"] = r.median_off;
+            return d;
+          },
+          "Auto's last timing of both ways, seconds per step (zeros before the first).")
       .def_prop_ro("support_block_nodes", &S::support_block_nodes)
       .def(
           "restore",

@@ -271,6 +271,11 @@ class CoupledSolver {
   Overlap overlap() const { return overlap_; }
   // Auto's current choice: true while it overlaps (also while it is timing both ways).
   bool overlap_chosen() const { return auto_on_; }
+  // Auto's last timing of both ways (seconds per step; zeros before the first).
+  struct TuneRecord {
+    double mean_on = 0, mean_off = 0, median_on = 0, median_off = 0;
+  };
+  const TuneRecord& last_tune() const { return last_tune_; }
 
   // Lattice nodes the last step's spreading and interpolation passed over (the rows' z ranges of
   // the support block; 0 when the cell spans the box and the direct path ran): what the
@@ -531,7 +536,13 @@ class CoupledSolver {
       std::nth_element(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(k), t.end());
       return t[k];
     };
-    auto_on_ = median(tune_on_) < 0.98 * median(tune_off_);
+    auto mean = [](const std::vector<double>& t) {
+      double sum = 0.0;
+      for (double v : t) sum += v;
+      return sum / static_cast<double>(t.size());
+    };
+    last_tune_ = {mean(tune_on_), mean(tune_off_), median(tune_on_), median(tune_off_)};
+    auto_on_ = last_tune_.median_on < 0.98 * last_tune_.median_off;
     tune_on_.clear();
     tune_off_.clear();
   }
@@ -727,6 +738,7 @@ class CoupledSolver {
   Overlap overlap_ = Overlap::Auto;
   int tune_block_ = 0, tune_steps_ = 0;  // Auto: the block being timed (kTuneBlocks: done)
   std::vector<double> tune_off_, tune_on_;  // Auto: the timed steps of each way
+  TuneRecord last_tune_;
   std::int64_t since_tune_ = 0;
   bool auto_on_ = false;
   StepTimings timings_;
