@@ -4,6 +4,8 @@
 #include <nanobind/stl/vector.h>
 
 #include <cstdint>
+#include <initializer_list>
+#include <utility>
 #include <vector>
 
 #include "coupled/coupled_solver.hpp"
@@ -18,6 +20,12 @@ using VecIn = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::devi
 using TriIn = nb::ndarray<const std::int32_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using FieldIn = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
 using IndexIn = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+nb::dict dict_of(std::initializer_list<std::pair<const char*, double>> items) {
+  nb::dict d;
+  for (const auto& [key, value] : items) d[key] = value;
+  return d;
+}
 
 template <class T>
 void bind_solver(nb::module_& m, const char* name) {
@@ -66,12 +74,11 @@ void bind_solver(nb::module_& m, const char* name) {
       .def("timings",
            [](const S& s) {
              const auto& t = s.timings();
-             nb::dict d;
-             d["fluid_s"] = t.fluid;
-             d["membrane_s"] = t.membrane;
-             d["spread_s"] = t.spread;
-             d["interpolate_s"] = t.interpolate;
-             d["classify_s"] = t.classify;
+             nb::dict d = dict_of({{"fluid_s", t.fluid},
+                                   {"membrane_s", t.membrane},
+                                   {"spread_s", t.spread},
+                                   {"interpolate_s", t.interpolate},
+                                   {"classify_s", t.classify}});
              d["steps"] = t.steps;
              d["overlapped_steps"] = t.overlapped_steps;
              return d;
@@ -90,12 +97,10 @@ void bind_solver(nb::module_& m, const char* name) {
           "last_tune",
           [](const S& s) {
             const auto& r = s.last_tune();
-            nb::dict d;
-            d["mean_on_s"] = r.mean_on;
-            d["mean_off_s"] = r.mean_off;
-            d["median_on_s"] = r.median_on;
-            d["median_off_s"] = r.median_off;
-            return d;
+            return dict_of({{"mean_on_s", r.mean_on},
+                            {"mean_off_s", r.mean_off},
+                            {"median_on_s", r.median_on},
+                            {"median_off_s", r.median_off}});
           },
           "Auto's last timing of both ways, seconds per step (zeros before the first).")
       .def_prop_ro("support_block_nodes", &S::support_block_nodes)
