@@ -103,11 +103,12 @@ RBCFLOW_KERNEL_INLINE T collide_node(T* const* slot, std::ptrdiff_t k, T Fx, T F
     const T a = (axis ? base_even_1 : base_even_2) + keep_plus * sum[q] +
                 (axis ? k_cu2_1 : k_cu2_2) * (cu * cu) + (axis ? k_cucF_1 : k_cucF_2) * (cu * cF);
     const T b = (axis ? k_cu_1 : k_cu_2) * cu + (axis ? k_cF_1 : k_cF_2) * cF + keep_minus * dif[q];
-    h[q] = a + b;
-    h[q + 1] = a - b;
+    // Stored at once (every load is done): fewer values live at a time than with a final
+    // store loop, which matters with AVX2's 16 vector registers.
+    slot[S == Swap::Local ? opp(q) : q][k] = a + b;
+    slot[S == Swap::Local ? opp(q + 1) : q + 1][k] = a - b;
   }
-#pragma GCC unroll 19
-  for (int q = 0; q < Q; ++q) slot[S == Swap::Local ? opp(q) : q][k] = h[q];
+  slot[S == Swap::Local ? opp(0) : 0][k] = h[0];
   return usq;
 }
 
