@@ -267,9 +267,33 @@ def _sim_at(setup: str, strength: str, radius: int, precision: str) -> Simulatio
 
 OVERLAP_CASES = [
     ("shear", "50 1/s", 5, "fp64"),  # walls in z, no body force: the free planes read no force
-    ("fourroll", "50 1/s", 5, "fp32"),  # body force: every plane reads it
+    ("fourroll", "50 1/s", 5, "fp32"),  # body force along z lines: the free planes compute it
     ("stretch", "35 pN", 7, "fp64"),  # 50 x 22 x 22, the cell near the periodic ends in x
 ]
+
+
+def test_four_roll_body_force_is_computed_beyond_the_support_block() -> None:
+    # The four-roll mill's body force is constant along z: while it is on, the lattice computes
+    # it beyond the support block (Lattice.set_background_lines) instead of reading it. That
+    # holds the solver to a promise: there the force field is exactly the background the body
+    # force was set to, whatever was spread and restored meanwhile. Checked after every step.
+    sim = _sim("fourroll", "peskin4", "50 1/s", precision="fp32")
+    core = sim.fluid.core
+    assert core.background_lines
+    background = np.array(sim.fluid.force)  # nothing spread yet
+    nx = background.shape[0]
+    reach = 2.5  # beyond the 4-point kernel's half width (2), with a margin
+    for _ in range(12):
+        sim.advance(1)
+        x = np.asarray(sim.solver.positions)[:, 0]
+        gap = np.abs((np.arange(nx)[:, None] - x[None, :] + nx / 2) % nx - nx / 2).min(axis=1)
+        far = gap > reach
+        assert far.sum() > nx // 2
+        force = np.array(sim.fluid.force)
+        assert np.array_equal(force[far], background[far])
+        assert not np.array_equal(force[~far], background[~far])  # the cell's force is there
+    sim.set_load(False)  # released: no body force, +0 beyond the block again
+    assert not core.background_lines
 
 
 @pytest.mark.parametrize("setup,strength,radius,precision", OVERLAP_CASES)

@@ -324,6 +324,75 @@ def test_force_planes_leave_the_bits(precision):
                     assert np.array_equal(out[1], out[0]), (threads, first, wall, steps)
 
 
+def _background(shape, seed):
+    # A field constant along z (random per line), scaled by a factor of the node's phase; the
+    # phases: 0, with whole lines of phase 1 in x planes both inside and outside any slab and of
+    # phase 7 outside both, and a few lines of mixed phases (the scalar path of the fill).
+    rng = np.random.default_rng(seed)
+    line = 1e-4 * rng.standard_normal((shape[0], shape[1], 3))
+    scale = np.ones(256)
+    scale[1], scale[7] = 5.0, -0.3
+    phase = np.zeros(shape, dtype=np.uint8)
+    phase[2:9, 3:11, :] = 1
+    phase[15:17, 9:12, :] = 7
+    phase[14, 2:5, :] = rng.choice(np.array([0, 1, 7], dtype=np.uint8), (3, shape[2]))
+    return line, scale, phase
+
+
+def _with_background(precision, wall, line, scale, phase, extra, lines_on):
+    fl = _random_periodic(precision, "trt", shape=phase.shape)
+    if wall is not None:
+        fl.core.set_walls_z(True, wall["lower"], wall["upper"])
+    fl.phase[...] = phase
+    # the products the coupled solver writes (set_background_force): in double, then rounded
+    fl.force[...] = scale[phase][..., None] * line[:, :, None, :] + extra
+    if lines_on:
+        fl.core.set_background_lines(line.reshape(-1), scale)
+    return fl
+
+
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
+def test_background_lines_leave_the_bits(precision):
+    # set_background_lines: outside the force planes the collisions compute the force
+    # scale[phase] * line[i, j] instead of reading it. With an extra force confined to the
+    # planes (also across the periodic wrap), at 1, 2 and 3 threads, periodic and walled, odd
+    # and even step counts, and through the split step with the free planes computed, the
+    # populations must be the bits of reading the force everywhere.
+    shape = PLANES_SHAPE
+    line, scale, phase = _background(shape, 13)
+    kick = 1e-4 * np.random.default_rng(14).standard_normal((*shape, 3))
+    for threads in _thread_counts():
+        for first, count in ((5, 7), (19, 9)):
+            slab = (np.arange(shape[0]) - first) % shape[0] < count
+            extra = np.where(slab[:, None, None, None], kick, 0.0)
+            for wall in (None, WALLS):
+                for steps in (4, 5):
+                    ref = _with_background(precision, wall, line, scale, phase, extra, False)
+                    ref.step(steps)
+                    fl = _with_background(precision, wall, line, scale, phase, extra, True)
+                    assert fl.core.background_lines
+                    fl.core.set_force_planes(first, count)
+                    fl.step(steps)
+                    assert np.array_equal(fl.populations(), ref.populations()), (
+                        threads,
+                        first,
+                        wall is not None,
+                        steps,
+                    )
+                ref = _with_background(precision, wall, line, scale, phase, extra, False)
+                split = _with_background(precision, wall, line, scale, phase, extra, True)
+                split.core.set_force_planes(first, count)
+                for step in range(3):
+                    ref.core.run(1)
+                    assert split.core.run_split(first, count, free_forced=False).code == 0
+                    same = np.array_equal(split.populations(), ref.populations())
+                    assert same, (threads, first, wall is not None, step)
+    # None switches them off: the planes outside then take +0 again
+    fl = _with_background(precision, None, line, scale, phase, 0.0, True)
+    fl.core.set_background_lines(None)
+    assert not fl.core.background_lines
+
+
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
 def test_split_step_gives_the_bits_of_run(precision):
     # run_split: the coupled solver's overlap path. One step in segments of x planes that the

@@ -2,9 +2,11 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/array.h>
+#include <nanobind/stl/optional.h>
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <stdexcept>
 
@@ -82,13 +84,27 @@ void bind_one(nb::module_& m, const char* name) {
            "Only x planes first .. first + count - 1 (periodic) hold a force; the rest must be "
            "exactly +0 (their collisions skip it, same bits).")
       .def(
-          "run_split",
-          [](L& l, int hold_first, int hold_count) {
-            nb::gil_scoped_release release;
-            return l.run_split(hold_first, hold_count);
+          "set_background_lines",
+          [](L& l, std::optional<ArrIn> line_force, std::optional<ArrIn> scale_by_phase) {
+            if (!line_force) return l.set_background_lines(nullptr, nullptr);
+            check_size(*line_force, 3 * std::int64_t(l.nx()) * l.ny(), "line_force");
+            if (!scale_by_phase) throw std::invalid_argument("scale_by_phase: required");
+            check_size(*scale_by_phase, 256, "scale_by_phase");
+            l.set_background_lines(line_force->data(), scale_by_phase->data());
           },
-          nb::arg("hold_first"), nb::arg("hold_count"),
-          "One step through the coupled solver's split path (same bits as run(1)).")
+          nb::arg("line_force").none(), nb::arg("scale_by_phase").none() = nb::none(),
+          "Outside the force planes the force is scale_by_phase[phase] * line_force[i, j] "
+          "(constant along z), computed instead of read (same bits); None: +0 there.")
+      .def_prop_ro("background_lines", &L::background_lines)
+      .def(
+          "run_split",
+          [](L& l, int hold_first, int hold_count, bool free_forced) {
+            nb::gil_scoped_release release;
+            return l.run_split(hold_first, hold_count, free_forced);
+          },
+          nb::arg("hold_first"), nb::arg("hold_count"), nb::arg("free_forced") = true,
+          "One step through the coupled solver's split path (same bits as run(1)); without "
+          "free_forced the free planes take the background force (+0 or the background lines).")
       .def(
           "run",
           [](L& l, std::int64_t n) {

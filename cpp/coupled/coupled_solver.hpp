@@ -98,6 +98,21 @@ class CoupledSolver {
     body_.assign(body.begin(), body.end());
     factor_[kOutside] = factor_outside;
     factor_[kInside] = factor_inside;
+    // A field constant along z (the four-roll mill's) lets the lattice compute the background
+    // force beyond the support block instead of reading it, as for no body force: the planes
+    // outside the block then stream 12 (float32) or 24 bytes a node less (same bits).
+    body_lines_ = !body_.empty() && constant_along_z(body_);
+    if (body_lines_) {
+      const std::int64_t lines = std::int64_t(grid_.nx) * grid_.ny;
+      std::vector<double> line(static_cast<std::size_t>(3 * lines));
+      for (std::int64_t l = 0; l < lines; ++l)
+        for (int c = 0; c < 3; ++c) line[3 * l + c] = body_[3 * (l * grid_.nz) + c];
+      double scale[256];
+      for (int p = 0; p < 256; ++p) scale[p] = p == kInside ? factor_inside : factor_outside;
+      lat_.set_background_lines(line.data(), scale);
+    } else {
+      lat_.set_background_lines(nullptr, nullptr);
+    }
     T* force = lat_.force_data();
     const std::uint8_t* phase = lat_.phase_data();
     launch(n, [&](index_t idx) { set_background_force(force, phase, idx); });
@@ -179,15 +194,15 @@ class CoupledSolver {
             compute_forces();
             t1 = clock::now();
             spread(force, phase, restore_rows);
-            if (body_.empty() && cur_.valid)
+            if (background_known() && cur_.valid)
               lat_.set_force_planes(static_cast<int>(ibm::wrap(cur_.lo[0], grid_.nx)),
                                     static_cast<int>(cur_.b[0]));
             lat_.split_release_held();
             t2 = clock::now();
             // (a team of one, should the runtime give fewer threads than asked: it sets up too)
-            if (team_size() == 1) lat_.split_setup(hold_first, hold_count, !body_.empty());
+            if (team_size() == 1) lat_.split_setup(hold_first, hold_count, !background_known());
           } else if (thread_num() == 1) {
-            lat_.split_setup(hold_first, hold_count, !body_.empty());
+            lat_.split_setup(hold_first, hold_count, !background_known());
           }
           lat_.split_work();
 #pragma omp barrier
@@ -215,9 +230,10 @@ class CoupledSolver {
         have_spread_ = true;
         t2 = clock::now();
 
-        // Without a body force the field is zero beyond this step's support block (the last
-        // block's rows were restored above): the other planes' collisions need not read it.
-        if (body_.empty() && cur_.valid)
+        // Beyond this step's support block the field is the background (the last block's rows
+        // were restored above): zero, or the body force along z lines. The other planes'
+        // collisions need not read it.
+        if (background_known() && cur_.valid)
           lat_.set_force_planes(static_cast<int>(ibm::wrap(cur_.lo[0], grid_.nx)),
                                 static_cast<int>(cur_.b[0]));
         ls = lat_.run(1);
@@ -294,6 +310,18 @@ class CoupledSolver {
   double kernel_half_width() const { return 0.5 * static_cast<int>(kernel_); }
 
  private:
+  // The lattice knows the force beyond the support block without reading it: zero, or a body
+  // force constant along z (set_body_force).
+  bool background_known() const { return body_.empty() || body_lines_; }
+  bool constant_along_z(const std::vector<double>& f) const {
+    const std::int64_t lines = std::int64_t(grid_.nx) * grid_.ny, nz = grid_.nz;
+    for (std::int64_t l = 0; l < lines; ++l)
+      for (std::int64_t k = 1; k < nz; ++k)
+        for (int c = 0; c < 3; ++c)
+          if (f[3 * (l * nz + k) + c] != f[3 * (l * nz) + c]) return false;
+    return true;
+  }
+
   void set_background_force(T* force, const std::uint8_t* phase, std::int64_t idx) const {
     if (body_.empty()) {
       force[3 * idx] = force[3 * idx + 1] = force[3 * idx + 2] = T(0);
@@ -716,6 +744,7 @@ class CoupledSolver {
   std::vector<std::int32_t> tri_;
   std::vector<double> x_, x_spread_, f_, f_ext_, u_;
   std::vector<double> body_;
+  bool body_lines_ = false;  // body_ is constant along z: the lattice's background lines
   Block cur_, prev_;             // this step's and the previous step's support blocks
   // The spreading's vertex ranges: a fixed count, so that the bits do not depend on the thread
   // count. More ranges let more threads spread at once but cost a copy of the block each in the

@@ -361,8 +361,55 @@ void lookup_rates(const std::uint8_t* __restrict ph, const T* tp, const T* tm,
 }  // namespace
 
 template <class T>
-template <bool Forced>
+void Lattice<T>::set_background_lines(const double* line_force, const double* scale_by_phase) {
+  if (line_force == nullptr) {
+    bg_line_.clear();
+    return;
+  }
+  bg_line_.assign(line_force, line_force + 3 * std::int64_t(nx_) * ny_);
+  std::copy(scale_by_phase, scale_by_phase + 256, bg_scale_);
+}
+
+namespace {
+// The background force of one line's segment: most segments lie in one phase (a vectorised
+// test and fill); the rest take each node's factor in a scalar loop (a vectorised table lookup
+// is a gather, see lookup_rates_scalar).
+template <class T>
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((optimize("no-tree-vectorize")))
+#endif
+void background_scalar(const std::uint8_t* ph, const double* scale, const double* line, T* fx,
+                       T* fy, T* fz, int run) {
+  for (int r = 0; r < run; ++r) {
+    const double s = scale[ph[r]];
+    fx[r] = T(s * line[0]);
+    fy[r] = T(s * line[1]);
+    fz[r] = T(s * line[2]);
+  }
+}
+template <class T>
+void background_run(const std::uint8_t* __restrict ph, const double* scale, const double* line,
+                    T* __restrict fx, T* __restrict fy, T* __restrict fz, int run) {
+  const std::uint8_t p0 = ph[0];
+  int mixed = 0;
+#pragma omp simd reduction(| : mixed)
+  for (int r = 0; r < run; ++r) mixed |= ph[r] != p0;
+  if (mixed) return background_scalar(ph, scale, line, fx, fy, fz, run);
+  // The products of set_background_force (coupled solver): s * component in double, rounded.
+  const T a = T(scale[p0] * line[0]), b = T(scale[p0] * line[1]), c = T(scale[p0] * line[2]);
+#pragma omp simd
+  for (int r = 0; r < run; ++r) {
+    fx[r] = a;
+    fy[r] = b;
+    fz[r] = c;
+  }
+}
+}  // namespace
+
+template <class T>
+template <bool Forced, bool Background>
 void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
+  static_assert(!(Forced && Background));
   // The run crosses z lines (and their ghosts) anywhere: split it into the lines' node segments.
   const std::int64_t rel = p0 - head_;
   std::int64_t line = rel / lz_;
@@ -375,7 +422,7 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
     if (k < 0 || k >= nz_) {
       // A ghost: no force, and the phase of its line's end node (any valid rates would do, as
       // its result is discarded, but this keeps a run within one phase uniform).
-      if constexpr (Forced) a.fx[m] = a.fy[m] = a.fz[m] = T(0);
+      if constexpr (Forced || Background) a.fx[m] = a.fy[m] = a.fz[m] = T(0);
       ph[m] = phase_[line * nz_ + (k < 0 ? 0 : nz_ - 1)];
       a.ghost[a.nghost++] = m;
       ++m;
@@ -403,6 +450,9 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
       }
     }
     std::copy(phase_.data() + base, phase_.data() + base + run, ph + m);
+    if constexpr (Background)
+      background_run(ph + m, bg_scale_, bg_line_.data() + 3 * line, a.fx.data() + m,
+                     a.fy.data() + m, a.fz.data() + m, run);
     m += run;
     k += run;
     next = base + run;
@@ -431,10 +481,14 @@ void Lattice<T>::collide_run(T* const* slot, std::int64_t p0, std::int64_t len,
   NodeArrays& a = s.chunk;
   for (std::int64_t c0 = 0; c0 < len; c0 += kChunk) {
     const int m = static_cast<int>(std::min<std::int64_t>(kChunk, len - c0));
-    prepare_run<Forced>(p0 + c0, m, a);
+    const bool background = !Forced && !bg_line_.empty();
+    if (background)
+      prepare_run<false, true>(p0 + c0, m, a);
+    else
+      prepare_run<Forced>(p0 + c0, m, a);
     T* sl[Q];
     for (int q = 0; q < Q; ++q) sl[q] = slot[q] + c0;
-    if constexpr (Forced) {
+    if (Forced || background) {
       collide_range<C, S, T>(sl, 0, m, a.fx.data(), a.fy.data(), a.fz.data(), a.om_plus.data(),
                              a.om_minus.data(), a.usq.data());
     } else {
@@ -779,11 +833,11 @@ StepStatus Lattice<T>::split_end() {
 }
 
 template <class T>
-StepStatus Lattice<T>::run_split(int hold_first, int hold_count) {
+StepStatus Lattice<T>::run_split(int hold_first, int hold_count, bool free_forced) {
   StepStatus st{};
 #pragma omp parallel if (parallel_step())
   {
-    if (omp_get_thread_num() == 0) split_setup(hold_first, hold_count, true);
+    if (omp_get_thread_num() == 0) split_setup(hold_first, hold_count, free_forced);
     if (omp_get_thread_num() == omp_get_num_threads() - 1) split_release_held();
     split_work();
 #pragma omp barrier

@@ -81,15 +81,26 @@ class Lattice {
   void macroscopic(double* rho, double* u) const;
 
   // The x planes first .. first + count - 1 (periodic) may hold a force; the caller promises
-  // that every other node's force is exactly +0 until the next call. Their collisions then
-  // skip the force: the same arithmetic on a constant +0 (so the same bits), without its
-  // loads, which are 12-20 % of a step on a lattice in cache (docs/performance.md). The
-  // coupled solver confines it to the support block's planes for one step at a time when there
-  // is no body force; set_force_planes(0, nx) (the default) reads the force everywhere.
+  // that every other node's force is exactly +0 (or the background, set_background_lines)
+  // until the next call. Their collisions then skip the force: the same arithmetic on a
+  // constant +0 (so the same bits), without its loads, which are 12-20 % of a step on a
+  // lattice in cache (docs/performance.md). The coupled solver confines it to the support
+  // block's planes for one step at a time when there is no body force, or one the lattice
+  // computes; set_force_planes(0, nx) (the default) reads the force everywhere.
   void set_force_planes(int first, int count) {
     force_lo_ = ((first % nx_) + nx_) % nx_;
     force_n_ = count < 0 ? 0 : (count > nx_ ? nx_ : count);
   }
+
+  // The force outside the force planes, when it is not +0: a field constant along z, scaled by
+  // a factor of the node's phase. line_force holds nx*ny*3 components (line (i, j) at
+  // 3 * (i * ny + j)), scale_by_phase 256 factors; the caller then promises that every node
+  // outside the force planes holds exactly T(scale_by_phase[phase] * line_force[...]) in its
+  // force (the coupled solver's four-roll body force). The collisions there compute that value
+  // instead of reading it: the same bits, and the force field (12 bytes a node in float32) no
+  // longer streams from memory on a lattice beyond the last-level cache. nullptr: back to +0.
+  void set_background_lines(const double* line_force, const double* scale_by_phase);
+  bool background_lines() const { return !bg_line_.empty(); }
 
   // One step in segments of x planes that the threads of an enclosing parallel region claim as
   // they come free: the coupled solver's overlap of the membrane and the spreading with the
@@ -109,9 +120,10 @@ class Lattice {
   void split_release_held() { split_held_.store(true, std::memory_order_release); }
   void split_work();
   StepStatus split_end();
-  // One step through the split path on a team of its own (the held planes released at once,
-  // the force read everywhere): the same bits as run(1), for the tests and the benchmarks.
-  StepStatus run_split(int hold_first, int hold_count);
+  // One step through the split path on a team of its own (the held planes released at once;
+  // the free planes read the force if free_forced, else take the background): the same bits
+  // as run(1), for the tests and the benchmarks.
+  StepStatus run_split(int hold_first, int hold_count, bool free_forced = true);
   // Whether run() uses a team of threads on this lattice (below this size a step is serial).
   bool parallel_step() const { return n_ >= kParallelMinNodes; }
 
@@ -165,12 +177,13 @@ class Lattice {
   int wrap_x(int i) const { return i < 0 ? i + nx_ : (i >= nx_ ? i - nx_ : i); }
   int wrap_y(int j) const { return j < 0 ? j + ny_ : (j >= ny_ ? j - ny_ : j); }
   T incoming(std::int64_t idx, int q) const;  // pre-collision shifted h_q at idx
-  // Force components (if Forced) and relaxation rates of the storage positions
-  // p0 .. p0 + len - 1 into a.
-  template <bool Forced>
+  // Force components (read if Forced, from the background lines if Background) and relaxation
+  // rates of the storage positions p0 .. p0 + len - 1 into a.
+  template <bool Forced, bool Background = false>
   void prepare_run(std::int64_t p0, int len, NodeArrays& a) const;
   // Collides the run of positions p0 .. p0 + len - 1, slot pointers at offset 0 of the run;
-  // without Forced the force is taken as +0 without reading it (set_force_planes).
+  // without Forced the force is taken as +0, or computed from the background lines, without
+  // reading it (set_force_planes).
   template <Collision C, Swap S, bool Forced>
   void collide_run(T* const* slot, std::int64_t p0, std::int64_t len, Scratch& s) const;
   bool plane_forced(std::int64_t i) const { return (i - force_lo_ + nx_) % nx_ < force_n_; }
@@ -214,6 +227,8 @@ class Lattice {
   // Moving-wall terms 2 w_q rho_w (c_q . u_w) / c_s^2 with the reference density rho_w = 1.
   T corr_lo_[19] = {}, corr_hi_[19] = {};
   int force_lo_ = 0, force_n_ = 0;  // set_force_planes (the constructor: every plane)
+  std::vector<double> bg_line_;     // set_background_lines: nx*ny*3, empty for +0
+  double bg_scale_[256] = {};
   bool odd_ = false;  // storage parity: true after an even-parity (local) step
   std::int64_t time_step_ = 0;
   std::vector<Scratch> scratch_;
