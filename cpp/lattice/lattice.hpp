@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "common/aligned.hpp"
 #include "lattice/collide.hpp"
 
 namespace rbcflow::lattice {
@@ -215,7 +216,7 @@ class Lattice {
   bool prefetch_inputs_;  // prefetch the next run's force and phase (lattices beyond the caches)
   Collision collision_;
   double magic_;
-  std::vector<T> f_;
+  std::vector<T, AlignedAllocator<T>> f_;  // each direction's array on a cache line
   std::vector<T> force_;
   std::vector<std::uint8_t> phase_;
   double tau_[256];
