@@ -43,27 +43,38 @@ RBCFLOW_KERNEL_INLINE T lattice_dot(int q, T x, T y, T z) {
 }
 
 // Written over direction pairs (q, opp(q)) = (q, q + 1): the pair sum and difference give the
-// moments and the even/odd (TRT) parts at once, and every per-node factor is hoisted out of the
-// pair loop, about 200 flops per node. BGK is the case omega_minus = omega_plus, which the
-// launcher passes; C only documents the intent at the call site.
+// moments and the even/odd (TRT) parts at once. BGK is the case omega_minus = omega_plus, which
+// the launcher passes; C only documents the intent at the call site.
+//
+// With A = sum/2 + (even part of the change) and B = dif/2 + (odd part), h_q* = A + B and
+// h_opp* = A - B, where, per pair (w_q the weight, c = c_q):
+//   A = w_q base_even + keep_plus sum + (c.u) (c.V),  V = w_q (4.5 omega_plus rho u + 9 g_plus F),
+//   B = c.P + keep_minus dif,                          P = w_q (3 omega_minus rho u + 3 g_minus F):
+// the equilibrium's w_q rho (4.5 (c.u)^2 + 3 c.u) and the Guo source's w_q (9 (c.u)(c.F) + 3 c.F)
+// gathered into two per-node vectors. A pair then costs three multiply-adds (instead of three
+// multiplies and five multiply-adds) besides its adds, and fewer values stay live.
+//
+// The populations are read twice: once for the moments, and again, pair by pair, for the
+// relaxation (each pair's slots are the only ones it writes, so the later pairs still read their
+// inputs). Kept from the first pass, the 18 pair sums and differences were live across the whole
+// body, which with AVX2's 16 vector registers spilled; a second read is a load from L1. (GCC 12,
+// AVX2, fp64: 14 spill stores a vector of nodes instead of 38, 178 vector arithmetic
+// instructions instead of 187; docs/performance.md, "A cheaper collision on AVX2".)
 template <Collision C, Swap S, class T>
 RBCFLOW_KERNEL_INLINE T collide_node(T* const* slot, std::ptrdiff_t k, T Fx, T Fy, T Fz,
                                      T omega_plus, T omega_minus) {
   using namespace d3q19;
   static_assert(C == Collision::BGK || C == Collision::TRT);
-  T h[Q];
-#pragma GCC unroll 19
-  for (int q = 0; q < Q; ++q) h[q] = slot[S == Swap::Local ? q : opp(q)][k];
-  T sum[Q] = {}, dif[Q] = {};  // entries 1, 3, ..., 17: h_q + h_opp and h_q - h_opp
-  T drho = h[0], jx = T(-0.0), jy = T(-0.0), jz = T(-0.0);  // -0: the first add folds away
+  T drho = slot[0][k], jx = T(-0.0), jy = T(-0.0), jz = T(-0.0);  // -0: the first add folds away
 #pragma GCC unroll 9
   for (int q = 1; q < Q; q += 2) {
-    sum[q] = h[q] + h[q + 1];
-    dif[q] = h[q] - h[q + 1];
-    drho += sum[q];
-    if (cx[q] != 0) jx += T(cx[q]) * dif[q];
-    if (cy[q] != 0) jy += T(cy[q]) * dif[q];
-    if (cz[q] != 0) jz += T(cz[q]) * dif[q];
+    const T hq = slot[S == Swap::Local ? q : opp(q)][k];
+    const T hp = slot[S == Swap::Local ? q + 1 : opp(q + 1)][k];
+    const T sum = hq + hp, dif = hq - hp;
+    drho += sum;
+    if (cx[q] != 0) jx += T(cx[q]) * dif;
+    if (cy[q] != 0) jy += T(cy[q]) * dif;
+    if (cz[q] != 0) jz += T(cz[q]) * dif;
   }
   const T rho = T(1) + drho;
   const T inv_rho = T(1) / rho;
@@ -75,40 +86,38 @@ RBCFLOW_KERNEL_INLINE T collide_node(T* const* slot, std::ptrdiff_t k, T Fx, T F
   const T uF = ux * Fx + uy * Fy + uz * Fz;
   const T g_plus = T(1) - T(0.5) * omega_plus;
   const T g_minus = T(1) - T(0.5) * omega_minus;
-  // Even part of the equilibrium, w (drho + rho (4.5 (c.u)^2 - 1.5 u^2)), and of the Guo source,
-  // w (9 (c.u)(c.F) - 3 u.F); odd parts 3 w rho (c.u) and 3 w (c.F).
+  // Even part of the equilibrium and the source at c = 0: w (drho - 1.5 rho u^2) and -3 w u.F.
   const T base_even = omega_plus * (drho - T(1.5) * rho * usq) - T(3) * g_plus * uF;
-  const T k_cu2 = T(4.5) * omega_plus * rho;
-  const T k_cucF = T(9) * g_plus;
-  const T k_cu = T(3) * omega_minus * rho;
-  const T k_cF = T(3) * g_minus;
-  // h_q = (sum + dif)/2 and h_opp = (sum - dif)/2, so after the moments only the pair sums and
-  // differences stay live (19 vectors instead of 37: no register spills with 32 SIMD registers):
-  // h_q* = A + B, h_opp* = A - B with A = sum/2 + d_even, B = dif/2 + d_odd.
   const T keep_plus = T(0.5) - T(0.5) * omega_plus;
   const T keep_minus = T(0.5) - T(0.5) * omega_minus;
-  h[0] = h[0] + T(w[0]) * base_even - omega_plus * h[0];
-  const T w1 = T(w[1]), w2 = T(w[7]);
-  const T base_even_1 = w1 * base_even, base_even_2 = w2 * base_even;
-  const T k_cu2_1 = w1 * k_cu2, k_cu2_2 = w2 * k_cu2;
-  const T k_cucF_1 = w1 * k_cucF, k_cucF_2 = w2 * k_cucF;
-  const T k_cu_1 = w1 * k_cu, k_cu_2 = w2 * k_cu;
-  const T k_cF_1 = w1 * k_cF, k_cF_2 = w2 * k_cF;
+  const T h0 = slot[0][k];
+  slot[0][k] = h0 + T(w[0]) * base_even - omega_plus * h0;
+  // The axis weight first; the diagonal weight is half of it (1/36 = 1/18 / 2), and halving is
+  // exact, so the diagonal pairs take the axis factors times 1/2.
+  const T w1 = T(w[1]);
+  const T k_v_u = w1 * (T(4.5) * omega_plus * rho), k_v_F = w1 * (T(9) * g_plus);
+  const T k_p_u = w1 * (T(3) * omega_minus * rho), k_p_F = w1 * (T(3) * g_minus);
+  T be = w1 * base_even;
+  T vx = k_v_u * ux + k_v_F * Fx, vy = k_v_u * uy + k_v_F * Fy, vz = k_v_u * uz + k_v_F * Fz;
+  T px = k_p_u * ux + k_p_F * Fx, py = k_p_u * uy + k_p_F * Fy, pz = k_p_u * uz + k_p_F * Fz;
 #pragma GCC unroll 9
   for (int q = 1; q < Q; q += 2) {
+    if (q == 7) {
+      be *= T(0.5);
+      vx *= T(0.5), vy *= T(0.5), vz *= T(0.5);
+      px *= T(0.5), py *= T(0.5), pz *= T(0.5);
+    }
+    const T hq = slot[S == Swap::Local ? q : opp(q)][k];
+    const T hp = slot[S == Swap::Local ? q + 1 : opp(q + 1)][k];
+    const T sum = hq + hp, dif = hq - hp;
     const T cu = lattice_dot(q, ux, uy, uz);
-    const T cF = lattice_dot(q, Fx, Fy, Fz);
-    // w_q is 1/18 on the axes and 1/36 on the diagonals: the products with w_q are hoisted.
-    const bool axis = q < 7;
-    const T a = (axis ? base_even_1 : base_even_2) + keep_plus * sum[q] +
-                (axis ? k_cu2_1 : k_cu2_2) * (cu * cu) + (axis ? k_cucF_1 : k_cucF_2) * (cu * cF);
-    const T b = (axis ? k_cu_1 : k_cu_2) * cu + (axis ? k_cF_1 : k_cF_2) * cF + keep_minus * dif[q];
-    // Stored at once (every load is done): fewer values live at a time than with a final
-    // store loop, which matters with AVX2's 16 vector registers.
+    const T cv = lattice_dot(q, vx, vy, vz);
+    const T cp = lattice_dot(q, px, py, pz);
+    const T a = be + keep_plus * sum + cu * cv;
+    const T b = cp + keep_minus * dif;
     slot[S == Swap::Local ? opp(q) : q][k] = a + b;
     slot[S == Swap::Local ? opp(q + 1) : q + 1][k] = a - b;
   }
-  slot[S == Swap::Local ? opp(0) : 0][k] = h[0];
   return usq;
 }
 
