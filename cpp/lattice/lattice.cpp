@@ -331,7 +331,8 @@ namespace {
 // Per-node relaxation rates from the per-phase tables. Kept scalar on purpose: vectorised, this is
 // a gather, which measured 2x slower for the whole step on this machine (gathers are microcoded
 // under the Gather Data Sampling mitigation).
-// Most lines lie in one phase: those are a vectorised test and fill.
+// Most runs lie in one phase: those are a vectorised test, and the kernel takes their two
+// rates as scalars (lookup_rates).
 template <class T>
 #if defined(__GNUC__) && !defined(__clang__)
 __attribute__((optimize("no-tree-vectorize")))
@@ -343,20 +344,39 @@ void lookup_rates_scalar(const std::uint8_t* ph, const T* tp, const T* tm, T* op
     om[k] = tm[ph[k]];
   }
 }
+// Returns whether the run lies in one phase: then only op[0] and om[0] are set, and the
+// kernel takes the rates as scalars (the same values: the same bits), which spares the fill's
+// two stores and the kernel's two loads a node (docs/performance.md, "A cheaper collision").
 template <class T>
-void lookup_rates(const std::uint8_t* __restrict ph, const T* tp, const T* tm,
+bool lookup_rates(const std::uint8_t* __restrict ph, const T* tp, const T* tm,
                   T* __restrict op, T* __restrict om, int nz) {
   const std::uint8_t p0 = ph[0];
   int mixed = 0;
 #pragma omp simd reduction(| : mixed)
   for (int k = 0; k < nz; ++k) mixed |= ph[k] != p0;
-  if (mixed) return lookup_rates_scalar(ph, tp, tm, op, om, nz);
-  const T a = tp[p0], b = tm[p0];
-#pragma omp simd
-  for (int k = 0; k < nz; ++k) {
-    op[k] = a;
-    om[k] = b;
+  if (mixed) {
+    lookup_rates_scalar(ph, tp, tm, op, om, nz);
+    return false;
   }
+  op[0] = tp[p0];
+  om[0] = tm[p0];
+  return true;
+}
+
+template <Collision C, Swap S, class T>
+RBCFLOW_WIDE_SIMD void collide_range_uniform(T* const* slot, std::ptrdiff_t k_begin,
+                                             std::ptrdiff_t k_end, const T* fx, const T* fy,
+                                             const T* fz, T op, T om, T* usq) {
+#pragma omp simd
+  for (std::ptrdiff_t k = k_begin; k < k_end; ++k)
+    usq[k] = collide_node<C, S, T>(slot, k, fx[k], fy[k], fz[k], op, om);
+}
+template <Collision C, Swap S, class T>
+RBCFLOW_WIDE_SIMD void collide_range_uniform_unforced(T* const* slot, std::ptrdiff_t k_begin,
+                                                      std::ptrdiff_t k_end, T op, T om, T* usq) {
+#pragma omp simd
+  for (std::ptrdiff_t k = k_begin; k < k_end; ++k)
+    usq[k] = collide_node<C, S, T>(slot, k, T(0), T(0), T(0), op, om);
 }
 }  // namespace
 
@@ -457,7 +477,7 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
     k += run;
     next = base + run;
   }
-  lookup_rates(ph, omega_plus_, omega_minus_, a.om_plus.data(), a.om_minus.data(), len);
+  a.uniform = lookup_rates(ph, omega_plus_, omega_minus_, a.om_plus.data(), a.om_minus.data(), len);
   // On a lattice far beyond the caches these loops stalled on memory (a fifth of the step at
   // N = 128): the hardware prefetchers, busy with the 19 population streams, lose these two.
   // Fetch the next run's. On the examples' cache-sized lattices the prefetches only cost
@@ -488,7 +508,14 @@ void Lattice<T>::collide_run(T* const* slot, std::int64_t p0, std::int64_t len,
       prepare_run<Forced>(p0 + c0, m, a);
     T* sl[Q];
     for (int q = 0; q < Q; ++q) sl[q] = slot[q] + c0;
-    if (Forced || background) {
+    if (a.uniform) {
+      if (Forced || background)
+        collide_range_uniform<C, S, T>(sl, 0, m, a.fx.data(), a.fy.data(), a.fz.data(),
+                                       a.om_plus[0], a.om_minus[0], a.usq.data());
+      else
+        collide_range_uniform_unforced<C, S, T>(sl, 0, m, a.om_plus[0], a.om_minus[0],
+                                                a.usq.data());
+    } else if (Forced || background) {
       collide_range<C, S, T>(sl, 0, m, a.fx.data(), a.fy.data(), a.fz.data(), a.om_plus.data(),
                              a.om_minus.data(), a.usq.data());
     } else {

@@ -151,6 +151,7 @@ class Lattice {
     std::vector<std::uint8_t> phase;  // the run's phases, ghosts included
     std::vector<int> ghost;  // offsets of the run's ghost positions
     int nghost = 0;
+    bool uniform = false;  // one phase: the rates are om_plus[0], om_minus[0]
     void resize(std::size_t m);
   };
   // Positions per run of either step: a multiple of the vector width, small enough that the run's
