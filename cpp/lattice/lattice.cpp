@@ -67,7 +67,7 @@ Lattice<T>::Lattice(int nx, int ny, int nz, Collision c, double magic)
       ny_(ny),
       nz_(nz),
       n_(std::int64_t(nx) * ny * nz),
-      lz_(std::int64_t(nz) + 2),
+      lz_(std::int64_t(nz) + 1),
       head_(kVec),
       // kVec positions of slack after the last line too: a ghost's neighbour in z is one beyond.
       stride_(padded_stride_t<T>(head_ + std::int64_t(nx) * ny * lz_ + kVec)),
@@ -438,20 +438,16 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
   int m = 0;
   std::int64_t next = 0;  // node index after the last node prepared
   std::uint8_t* ph = a.phase.data();
+  const std::int64_t last_line = std::int64_t(nx_) * ny_ - 1;
   while (m < len) {
-    if (k < 0 || k >= nz_) {
-      // A ghost: no force, and the phase of its line's end node (any valid rates would do, as
-      // its result is discarded, but this keeps a run within one phase uniform).
+    if (k < 0) {
+      // A ghost: no force, and the phase of the next line's first node (any valid rates would
+      // do, as its result is discarded, but this keeps a run within one phase uniform).
       if constexpr (Forced || Background) a.fx[m] = a.fy[m] = a.fz[m] = T(0);
-      ph[m] = phase_[line * nz_ + (k < 0 ? 0 : nz_ - 1)];
+      ph[m] = phase_[std::min(line, last_line) * nz_];
       a.ghost[a.nghost++] = m;
       ++m;
-      if (k < 0) {
-        k = 0;
-      } else {
-        k = -1;
-        ++line;
-      }
+      k = 0;
       continue;
     }
     const int run = std::min(nz_ - k, len - m);
@@ -476,6 +472,10 @@ void Lattice<T>::prepare_run(std::int64_t p0, int len, NodeArrays& a) const {
     m += run;
     k += run;
     next = base + run;
+    if (k == nz_) {  // the ghost after a line's last node is the next line's first ghost
+      k = -1;
+      ++line;
+    }
   }
   a.uniform = lookup_rates(ph, omega_plus_, omega_minus_, a.om_plus.data(), a.om_minus.data(), len);
   // On a lattice far beyond the caches these loops stalled on memory (a fifth of the step at
@@ -681,7 +681,8 @@ void Lattice<T>::sweep_plane_odd(int i, Scratch& s) {
     if (ny == 1) break;
   }
   // Lines 1 .. ny - 2: one pointer offset for every position, ghosts included, from the first
-  // line's k = -1 to the last one's k = nz.
+  // line's k = -1 to the last one's k = nz - 1 (its k = nz ghost is line ny - 1's k = -1, which
+  // the edge line's own pointers reach).
   if (ny > 2) {
     for (int q = 0; q < Q; ++q)
       slot[q] = f + q * n + spos(line_of(wrap_x(i + cx[q]), 1 + cy[q])) - 1 + cz[q];

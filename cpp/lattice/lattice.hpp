@@ -11,15 +11,23 @@
 // After an odd-parity step the layout is canonical again (slot q at x holds f_q(x)). Each node reads
 // and writes the same set of memory locations, so no second array and no write-allocate traffic.
 //
-// Each z line is stored with a ghost node at either end (k = -1 and k = nz; line length nz + 2),
-// so that the odd step runs over whole lines, and over the consecutive lines of an x plane, with
-// one pointer per direction and no end-node special case. Within the streaming step, plane by
-// plane just ahead of the sweep, the ghosts' slots that the end nodes will read are filled
-// (periodic image, or the wall's bounce-back with the moving-wall term), and just behind it what
-// the end nodes wrote there is copied back; between the steps the ghosts hold nothing of use.
+// Each z line is stored after a ghost node, and the ghost after a line's last node is the next
+// line's first one (k = nz of line l is k = -1 of line l + 1; line length nz + 1), so that the
+// odd step runs over whole lines, and over the consecutive lines of an x plane, with one pointer
+// per direction and no end-node special case. One ghost can serve both lines because the two
+// use disjoint slots: the end node k = nz - 1 reads and writes only the slots with c_z = +1 of
+// the ghost after it, the first node k = 0 only those with c_z = -1 of the ghost before it.
+// (Two ghosts a line cost 2 / (nz + 2) more collisions and memory: 7 % at nz = 25.)
+// Within the streaming step, plane by plane just ahead of the sweep, the ghosts' slots that the
+// end nodes will read are filled (periodic image, or the wall's bounce-back with the moving-wall
+// term), and just behind it what the end nodes wrote there is copied back; between the steps the
+// ghosts hold nothing of use.
 // The ghosts themselves are collided along with their runs: every slot a ghost reads or writes is
-// either a ghost slot no real node uses or a real node's slot that the copy-back overwrites, so
-// what they compute never reaches a real node (and their |u|^2 is left out of the stability check).
+// either a ghost slot no real node uses, a real node's slot that the copy-back overwrites (the
+// c_z = +1 slots of a line's node 0, the c_z = -1 slots of its node nz - 1), or the slack before
+// the first line, so what they compute never reaches a real node (and their |u|^2 is left out of
+// the stability check). The garbage a plane's sweep leaves in a neighbour plane's end nodes is
+// overwritten by that plane's copy-back, which comes after the sweeps of both its neighbours.
 #pragma once
 
 #include <atomic>
@@ -173,7 +181,8 @@ class Lattice {
   std::int64_t line_of(int i, int j) const { return std::int64_t(i) * ny_ + j; }
   // Node index (the force, phase and user-facing arrays: x-major, no ghosts) of (i, j, 0).
   std::int64_t line_index(int i, int j) const { return line_of(i, j) * nz_; }
-  // Storage position of node k = 0 of line l (k = -1 and nz are its ghosts).
+  // Storage position of node k = 0 of line l (k = -1 and nz are its ghosts, shared with the
+  // lines before and after).
   std::int64_t spos(std::int64_t l) const { return head_ + l * lz_ + 1; }
   std::int64_t node_pos(std::int64_t idx) const { return spos(idx / nz_) + idx % nz_; }
   int wrap_x(int i) const { return i < 0 ? i + nx_ : (i >= nx_ ? i - nx_ : i); }
@@ -210,7 +219,7 @@ class Lattice {
 
   int nx_, ny_, nz_;
   std::int64_t n_;
-  std::int64_t lz_;      // a line's length in storage, nz + 2
+  std::int64_t lz_;      // a line's length in storage, nz + 1 (one shared ghost)
   std::int64_t head_;    // positions before line 0's first ghost (the ghosts' out-of-line reads)
   std::int64_t stride_;  // elements between the arrays of two directions (padded)
   std::int64_t storage_stride_;  // the same for get/set_storage's format: n padded, no ghosts

@@ -6,7 +6,7 @@ first). The memory figures are the sizes of the arrays the run allocates, comput
 C++ core and the Python side allocate them (docs/configuration.md, "Cost estimate"):
 
 - resident: the D3Q19 populations (19 arrays of the padded node count, in the chosen precision:
-  every z line stored with a ghost node at each end),
+  every z line stored after a ghost node it shares with the line before),
   the force field (3 per node, same precision), the phase field (1 byte per node), the
   four-roll body force (3 float64 per node, kept by the solver), the membrane and solver
   (per vertex), the inside-node lists, and the interpreter with its libraries;
@@ -75,10 +75,11 @@ def padded_stride(n: int, itemsize: int) -> int:
 
 def storage_positions(shape: tuple[int, int, int], itemsize: int) -> int:
     """Positions per direction array in the C++ lattice (cpp/lattice/lattice.hpp): every z line
-    with a ghost node at each end, one 64-byte vector of slack before and after, padded."""
+    after a ghost node that it shares with the line before, one 64-byte vector of slack before
+    and after, padded."""
     nx, ny, nz = shape
     vec = 64 // itemsize
-    return padded_stride(vec + nx * ny * (nz + 2) + vec, itemsize)
+    return padded_stride(vec + nx * ny * (nz + 1) + vec, itemsize)
 
 
 @dataclass
