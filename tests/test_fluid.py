@@ -441,7 +441,11 @@ def test_line_velocity_matches_node_macroscopic_bit_for_bit(steps, walls, precis
     fl.force[...] = 1e-4 * rng.standard_normal((*fl.shape, 3))
     fl.step(steps)
     _, u = fl.macroscopic()
-    for i, j, k0, n in [(0, 0, 0, 70), (4, 3, 0, 70), (2, 1, 3, 66), (1, 2, 69, 1), (3, 0, 0, 1)]:
+    # Every line, whole and as an interior segment: the lines away from the x and y faces take
+    # line_sources' unwrapped offsets, those on a face the wrapped lookups.
+    rows = [(i, j, 0, 70) for i in range(5) for j in range(4)]
+    rows += [(i, j, 3, 66) for i in range(5) for j in range(4)]
+    for i, j, k0, n in rows + [(1, 2, 69, 1), (3, 0, 0, 1), (2, 2, 0, 1)]:
         out = np.empty(3 * n)
         fl.core.line_velocity(i, j, k0, n, out)
         assert np.array_equal(out.reshape(n, 3), u[i, j, k0 : k0 + n])
