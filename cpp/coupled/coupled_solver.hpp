@@ -663,14 +663,16 @@ class CoupledSolver {
     const Block& blk = cur_;
     ublock_.resize(static_cast<std::size_t>(3 * blk.nb));
     checks_.assign(static_cast<std::size_t>(max_threads()), VertexCheck{});
+    const bool prefetch_rows = lat_.prefetch_rows();
     parallel_region([&] {
       // Row by row along z over the row's range (the lattice's z lines are contiguous, so each
       // run is one vectorised line_velocity call).
       const std::int64_t rows = blk.b[0] * blk.b[1];
       team_for(rows, [&](index_t row) {
-        // The rows are independent, so the next rows' reads are fetched while this one computes.
+        // The rows are independent, so the next rows' reads are fetched while this one computes
+        // (on lattices beyond half the last-level cache: Lattice::prefetch_rows).
         constexpr int kAhead = 2;
-        if (row + kAhead < rows) {
+        if (prefetch_rows && row + kAhead < rows) {
           const std::int64_t r = row + kAhead;
           if (blk.row_lo[r] <= blk.row_hi[r]) {
             const std::int64_t k = grid_.periodic_z ? ibm::wrap(blk.lo[2] + blk.row_lo[r], grid_.nz)

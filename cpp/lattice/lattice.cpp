@@ -74,6 +74,7 @@ Lattice<T>::Lattice(int nx, int ny, int nz, Collision c, double magic)
       storage_stride_(padded_stride_t<T>(n_)),
       // force and phase beyond 8 MiB, four times a core's L2 cache here
       prefetch_inputs_(n_ * (3 * std::int64_t(sizeof(T)) + 1) > (std::int64_t(8) << 20)),
+      prefetch_rows_(std::int64_t(d3q19::Q) * stride_ * std::int64_t(sizeof(T)) > (std::int64_t(16) << 20)),
       collision_(c),
       magic_(magic) {
   force_n_ = nx;

@@ -87,6 +87,13 @@ class Lattice {
   // (and the force), which the hardware prefetchers cannot predict; on a lattice in the
   // last-level cache each row's reads otherwise wait out the cache latency one row at a time.
   void prefetch_line_velocity(int i, int j, int k0, int len) const;
+  // Whether prefetching the rows pays: on populations beyond 16 MiB (half this machine's L3,
+  // where the lines come partly from DRAM). Below, on lattices within the L3, the prefetches'
+  // address arithmetic costs more than the latency they hide (interpolation at 2 threads,
+  // with / without, docs/performance.md: R = 8 fp64, 5.8 MiB, 48.7 / 44.2 us; the shear box
+  // in fp64, 17 MiB, 45.9 / 45.0; R = 14 fp64, 29 MiB, 188 / 244; the four-roll box in fp32,
+  // 30 MiB, 64 / 86).
+  bool prefetch_rows() const { return prefetch_rows_; }
   void macroscopic(double* rho, double* u) const;
 
   // The x planes first .. first + count - 1 (periodic) may hold a force; the caller promises
@@ -224,6 +231,7 @@ class Lattice {
   std::int64_t stride_;  // elements between the arrays of two directions (padded)
   std::int64_t storage_stride_;  // the same for get/set_storage's format: n padded, no ghosts
   bool prefetch_inputs_;  // prefetch the next run's force and phase (lattices beyond the caches)
+  bool prefetch_rows_;    // prefetch_rows()
   Collision collision_;
   double magic_;
   std::vector<T, AlignedAllocator<T>> f_;  // each direction's array on a cache line
