@@ -140,9 +140,9 @@ def summary(run: Path) -> dict[str, Any]:
 
 
 def comparable(s: dict[str, Any]) -> dict[str, Any]:
-    """The summary without what legitimately differs between sessions: the wall time and the
-    measured wall-time estimate."""
-    out = {k: v for k, v in s.items() if k != "wall_time_s"}
+    """The summary without what legitimately differs between sessions: the wall time, the
+    time loop's timings and the measured wall-time estimate."""
+    out = {k: v for k, v in s.items() if k not in ("wall_time_s", "step_timings")}
     if "estimate" in out:
         out["estimate"] = {k: v for k, v in out["estimate"].items() if k != "wall"}
     return out
@@ -209,6 +209,14 @@ def test_summary_has_every_key_with_sane_values(baseline: Path) -> None:
     # steps: 1.2 ms + 1.2 ms (both phases hit their maximum at this tiny size) of 0.51 us steps
     assert s["steps"] == pytest.approx(2 * 1.2e-3 / s["lattice"]["dt_s"], rel=0.02)
     assert s["wall_time_s"] > 0
+    # the solver's own clocks: every step of the uninterrupted run, its parts inside the wall
+    # time (one thread here, so no step overlaps), and the fluid most of the step at this size
+    st = s["step_timings"]
+    assert st["steps"] == s["steps"] and st["overlapped_steps"] == 0
+    parts = [st[p] for p in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")]
+    assert all(v >= 0 for v in parts) and 0 < sum(parts) < s["wall_time_s"]
+    assert st["step_ms"] == pytest.approx(1e3 * sum(parts) / s["steps"], rel=1e-12)
+    assert 0 < st["non_fluid_fraction"] < 0.9
     assert marker(baseline)["status"] == "completed"
 
 

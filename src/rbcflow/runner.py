@@ -563,6 +563,7 @@ class Runner:
             "steps": sim.steps,
             "wall_time_s": wall,
             "threads": _core.max_threads(),
+            "step_timings": step_timings(sim.solver.timings()),
             "lattice": sim.lattice.to_dict(),
             "inertia": sim.inertia.to_dict(),
             "estimate": self.estimate.to_dict(),
@@ -592,6 +593,27 @@ class Runner:
 # relaxation times, each with the stretched exponent, and a quarter more to spare.
 LOADING_END_MULTIPLE = 7.4
 LIMIT_MARGIN = 1.25
+
+
+STEP_PARTS = ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")
+
+
+def step_timings(t: dict[str, Any]) -> dict[str, Any]:
+    """Where this session's time loop went, by the solver's own clocks (since the run, or its
+    last resume, started): seconds in each part of the coupled step, the steps they cover, how
+    many of those overlapped the membrane and the spreading with the fluid (there fluid_s
+    counts the whole overlapped phase and membrane_s, spread_s the time thread 0 spent on
+    them inside it; docs/performance.md), and the non-fluid share of the step when no step
+    overlapped."""
+    out: dict[str, Any] = {p: float(t[p]) for p in STEP_PARTS}
+    steps, overlapped = int(t["steps"]), int(t["overlapped_steps"])
+    out["steps"] = steps
+    out["overlapped_steps"] = overlapped
+    total = sum(out[p] for p in STEP_PARTS)
+    sequential = overlapped == 0 and steps > 0 and total > 0
+    out["step_ms"] = 1e3 * total / steps if sequential else None
+    out["non_fluid_fraction"] = 1.0 - out["fluid_s"] / total if sequential else None
+    return out
 
 
 def limit_hints(
