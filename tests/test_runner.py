@@ -214,8 +214,12 @@ def test_summary_has_every_key_with_sane_values(baseline: Path) -> None:
     st = s["step_timings"]
     assert st["steps"] == s["steps"] and st["overlapped_steps"] == 0
     parts = [st[p] for p in ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s")]
-    assert all(v >= 0 for v in parts) and 0 < sum(parts) < s["wall_time_s"]
-    assert st["step_ms"] == pytest.approx(1e3 * sum(parts) / s["steps"], rel=1e-12)
+    assert all(v >= 0 for v in parts) and 0 < st["step_s"] < s["wall_time_s"]
+    # without the overlap the parts are consecutive intervals between the same clock reads as
+    # the step's: they sum to it but for the rounding of the sums
+    assert sum(parts) == pytest.approx(st["step_s"], rel=1e-9)
+    assert st["step_ms"] == pytest.approx(1e3 * st["step_s"] / s["steps"], rel=1e-12)
+    assert st["non_fluid_fraction"] == pytest.approx(1 - st["fluid_s"] / st["step_s"], rel=1e-12)
     assert 0 < st["non_fluid_fraction"] < 0.9
     assert marker(baseline)["status"] == "completed"
 

@@ -78,7 +78,8 @@ void bind_solver(nb::module_& m, const char* name) {
                                    {"membrane_s", t.membrane},
                                    {"spread_s", t.spread},
                                    {"interpolate_s", t.interpolate},
-                                   {"classify_s", t.classify}});
+                                   {"classify_s", t.classify},
+                                   {"step_s", t.step}});
              d["steps"] = t.steps;
              d["overlapped_steps"] = t.overlapped_steps;
              return d;

@@ -45,6 +45,9 @@ struct StepTimings {
   // With the overlap (CoupledSolver::run) membrane and spread are thread 0's time inside the
   // fluid's: fluid is then the wall time of the whole overlapped phase.
   double fluid = 0, membrane = 0, spread = 0, interpolate = 0, classify = 0;
+  // Whole steps, each from its start to the end of its classification: what the parts sum to
+  // without the overlap (with it, membrane and spread also lie inside fluid).
+  double step = 0;
   std::int64_t steps = 0, overlapped_steps = 0;
 };
 
@@ -253,6 +256,7 @@ class CoupledSolver {
       std::swap(prev_, cur_);
       const auto t4 = clock::now();
       timings_.interpolate += seconds(t3, t4);
+      timings_.step += seconds(t0, t4);
       if (overlap_ == Overlap::Auto) tune(eligible, overlapped, seconds(t0, t4));
       ++steps_;
       ++timings_.steps;
@@ -267,7 +271,9 @@ class CoupledSolver {
       }
       if (steps_ % classify_every_ == 0) {
         classify();
-        timings_.classify += seconds(t4, clock::now());
+        const double c = seconds(t4, clock::now());
+        timings_.classify += c;
+        timings_.step += c;
       }
     }
     return st;

@@ -90,9 +90,9 @@ class Lattice {
   // Whether prefetching the rows pays: on populations beyond 16 MiB (half this machine's L3,
   // where the lines come partly from DRAM). Below, on lattices within the L3, the prefetches'
   // address arithmetic costs more than the latency they hide (interpolation at 2 threads,
-  // with / without, docs/performance.md: R = 8 fp64, 5.8 MiB, 48.7 / 44.2 us; the shear box
-  // in fp64, 17 MiB, 45.9 / 45.0; R = 14 fp64, 29 MiB, 188 / 244; the four-roll box in fp32,
-  // 30 MiB, 64 / 86).
+  // with / without, docs/performance.md: R = 8 fp64, 5.4 MiB, 48.7 / 44.2 us; the shear box
+  // in fp64, 16.3 MiB, 45.9 / 45.0; R = 14 fp64, 27.5 MiB, 188 / 244; the four-roll box in
+  // fp32, 29.3 MiB, 64 / 86).
   bool prefetch_rows() const { return prefetch_rows_; }
   void macroscopic(double* rho, double* u) const;
 

@@ -600,19 +600,19 @@ STEP_PARTS = ("fluid_s", "membrane_s", "spread_s", "interpolate_s", "classify_s"
 
 def step_timings(t: dict[str, Any]) -> dict[str, Any]:
     """Where this session's time loop went, by the solver's own clocks (since the run, or its
-    last resume, started): seconds in each part of the coupled step, the steps they cover, how
-    many of those overlapped the membrane and the spreading with the fluid (there fluid_s
-    counts the whole overlapped phase and membrane_s, spread_s the time thread 0 spent on
-    them inside it; docs/performance.md), and the non-fluid share of the step when no step
-    overlapped."""
+    last resume, started): seconds in each part of the coupled step and in whole steps, the
+    steps they cover, how many of those overlapped the membrane and the spreading with the
+    fluid, the mean step and the non-fluid share of the steps' time. In an overlapped step
+    fluid_s counts the whole overlapped phase, and membrane_s, spread_s the time thread 0
+    spent on them inside it (docs/performance.md), so there the parts sum to more than the
+    step and non_fluid_fraction leaves those steps' membrane and spreading out."""
     out: dict[str, Any] = {p: float(t[p]) for p in STEP_PARTS}
-    steps, overlapped = int(t["steps"]), int(t["overlapped_steps"])
+    steps = int(t["steps"])
+    out["step_s"] = float(t["step_s"])
     out["steps"] = steps
-    out["overlapped_steps"] = overlapped
-    total = sum(out[p] for p in STEP_PARTS)
-    sequential = overlapped == 0 and steps > 0 and total > 0
-    out["step_ms"] = 1e3 * total / steps if sequential else None
-    out["non_fluid_fraction"] = 1.0 - out["fluid_s"] / total if sequential else None
+    out["overlapped_steps"] = int(t["overlapped_steps"])
+    out["step_ms"] = 1e3 * out["step_s"] / steps if steps else None
+    out["non_fluid_fraction"] = 1.0 - out["fluid_s"] / out["step_s"] if out["step_s"] > 0 else None
     return out
 
 
