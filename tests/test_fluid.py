@@ -562,3 +562,24 @@ def test_validate_cli_exit_status_and_bandwidth_kernel():
     # 8 MiB arrays already stream from memory/L3; any positive finite figure is a working kernel.
     bw = _core.lattice.stream_update_bandwidth_GBps(8 << 20, 2)
     assert np.isfinite(bw) and bw > 0.1
+
+
+@pytest.mark.parametrize("precision", ["fp64", "fp32"])
+@pytest.mark.parametrize("collision", [_core.lattice.Collision.BGK, _core.lattice.Collision.TRT])
+@pytest.mark.parametrize("serial", [False, True])
+def test_collision_sweep_kernel_runs_and_rejects_bad_input(precision, collision, serial):
+    # the collision kernel alone, the fluid's arithmetic floor in `bench coupled`: 1000 and
+    # 7777 nodes (a last run shorter than the others) give positive, finite seconds a sweep
+    for nodes in (1000, 7777):
+        s = _core.lattice.collision_sweep_seconds(nodes, precision, collision, 3, serial)
+        assert np.isfinite(s) and 0 < s < 1.0
+    with pytest.raises(ValueError, match="nodes and repeats"):
+        _core.lattice.collision_sweep_seconds(0, precision, collision, 3, serial)
+    with pytest.raises(ValueError, match="precision"):
+        _core.lattice.collision_sweep_seconds(100, "fp16", collision, 3, serial)
+
+
+def test_parallel_step_follows_the_lattice_size():
+    small = _core.lattice.Lattice64(10, 10, 10, _core.lattice.Collision.BGK)
+    large = _core.lattice.Lattice64(40, 25, 25, _core.lattice.Collision.BGK)
+    assert not small.parallel_step and large.parallel_step

@@ -1,8 +1,10 @@
-// Thin bindings of rbcflow::lattice: Lattice64 / Lattice32 and the bandwidth kernel.
+// Thin bindings of rbcflow::lattice: Lattice64 / Lattice32, the bandwidth kernel and the
+// collision kernel alone.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
 
 #include <array>
 #include <cstdint>
@@ -11,6 +13,7 @@
 #include <stdexcept>
 
 #include "lattice/bandwidth.hpp"
+#include "lattice/collision_rate.hpp"
 #include "lattice/lattice.hpp"
 
 namespace nb = nanobind;
@@ -44,6 +47,8 @@ void bind_one(nb::module_& m, const char* name) {
       .def_prop_ro("ny", &L::ny)
       .def_prop_ro("nz", &L::nz)
       .def_prop_ro("time_step", &L::time_step)
+      .def_prop_ro("parallel_step", &L::parallel_step,
+                   "whether run() uses the team of threads (below its size a step is serial)")
       .def("set_time_step", &L::set_time_step, nb::arg("t"))
       .def(
           "force",
@@ -192,4 +197,17 @@ void bind_lattice(nb::module_& m) {
         return rbcflow::lattice::stream_update_bandwidth_GBps(bytes_per_array, repeats);
       },
       nb::arg("bytes_per_array"), nb::arg("repeats") = 5);
+  m.def(
+      "collision_sweep_seconds",
+      [](std::int64_t nodes, const std::string& precision, Collision c, int repeats,
+         bool serial) {
+        if (precision != "fp64" && precision != "fp32")
+          throw std::invalid_argument("precision must be 'fp64' or 'fp32'");
+        nb::gil_scoped_release release;
+        return precision == "fp64"
+                   ? rbcflow::lattice::collision_sweep_seconds<double>(nodes, c, repeats, serial)
+                   : rbcflow::lattice::collision_sweep_seconds<float>(nodes, c, repeats, serial);
+      },
+      nb::arg("nodes"), nb::arg("precision") = "fp64", nb::arg("collision") = Collision::BGK,
+      nb::arg("repeats") = 20, nb::arg("serial") = false);
 }

@@ -4,8 +4,9 @@ classification, for the paper-like cell (mesh frequency 14, R = 14) in the stret
 Each part is set against its own bound: the bytes it must move over the bandwidth measured in
 the same run by the streaming-update kernel (cpp/lattice/bandwidth.cpp) on arrays as large as
 the lattice (the examples' lattices live in the last-level cache, where the DRAM figure does not
-bound them), and the best of three timed blocks is reported. Goals and results:
-docs/performance.md.
+bound them), and the fluid also against the collision kernel alone over the lattice's nodes
+(cpp/lattice/collision_rate.hpp: its arithmetic, on a lattice in cache), timed in the same run.
+The best of three timed blocks is reported. Goals and results: docs/performance.md.
 """
 
 from __future__ import annotations
@@ -47,6 +48,14 @@ def _cache_bandwidth(nbytes: int) -> float:
     return float(_core.lattice.stream_update_bandwidth_GBps(per_array, repeats))
 
 
+def _collision_sweep(nodes: int, precision: str, collision: str, serial: bool) -> float:
+    """Seconds of the collision kernel alone over the lattice's nodes, on the team or (serial,
+    as a lattice too small for the team steps) on one thread (cpp/lattice/collision_rate.hpp):
+    a floor of the fluid's step (its arithmetic, on a lattice in cache)."""
+    kind = {"bgk": _core.lattice.Collision.BGK, "trt": _core.lattice.Collision.TRT}[collision]
+    return float(_core.lattice.collision_sweep_seconds(nodes, precision, kind, 30, serial))
+
+
 def measure(
     setup: str,
     radius_lattice: float,
@@ -82,6 +91,9 @@ def measure(
     # The lattice's working set: 19 populations, the force (3) and the phase byte per node.
     footprint = nodes * (22 * bpv + 1)
     bw_before = _cache_bandwidth(footprint)
+    collision = cfg.numerics.collision.lower()
+    serial = not sim.fluid.core.parallel_step
+    sweep_before = _collision_sweep(nodes, precision, collision, serial)
     sim.set_load(True)
     sim.advance(max(10, steps // 10))  # warm-up: caches, first classification
     # Each repeat times the step both ways, in alternating order: with every part on the whole
@@ -109,6 +121,10 @@ def measure(
     sim.solver.overlap_mode = 2
     bw_after = _cache_bandwidth(footprint)
     bw = max(bw_before, bw_after)
+    # As with the bandwidth, the faster of the two measurements: a disturbed one would
+    # otherwise inflate the fraction.
+    sweep_after = _collision_sweep(nodes, precision, collision, serial)
+    sweep = min(sweep_before, sweep_after)
     dram = float(_core.lattice.stream_update_bandwidth_GBps(512 << 20, 5))
     best = min(blocks, key=lambda b: b["step_s"])
     best_overlapped = min(overlapped, key=lambda b: b["step_s"]) if overlapped else None
@@ -159,6 +175,11 @@ def measure(
         "bound_s": bound,
         "fraction_of_bound": {k: bound[k] / best[k] for k in bound},
         "fluid_fraction_of_dram_bound": need["fluid_s"] / (dram * 1e9) / best["fluid_s"],
+        # The fluid against the collision body alone over the same nodes.
+        "collision_alone_s": sweep,
+        "collision_alone_s_before_after": [sweep_before, sweep_after],
+        "fluid_fraction_of_collision_alone": sweep / best["fluid_s"],
+        "collision": collision,
         "membrane_ns_per_triangle": 1e9 * best["membrane_s"] / nt,
         "precision": precision,
         "kernel": kernel,
@@ -201,6 +222,11 @@ def main(args: argparse.Namespace) -> int:
         f"({rec['cache_bandwidth_array_bytes'] / 2**20:.1f} MiB), DRAM "
         f"{rec['dram_bandwidth_GBps']:.1f} GB/s; membrane "
         f"{rec['membrane_ns_per_triangle']:.0f} ns per triangle"
+    )
+    print(
+        f"  collision kernel alone on the lattice's nodes "
+        f"{1e3 * rec['collision_alone_s']:.3f} ms: the fluid at "
+        f"{rec['fluid_fraction_of_collision_alone']:.2f} of it"
     )
     share = 100 * rec["non_fluid_fraction"]
     print(
