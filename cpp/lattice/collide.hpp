@@ -44,7 +44,9 @@ RBCFLOW_KERNEL_INLINE T lattice_dot(int q, T x, T y, T z) {
 
 // Written over direction pairs (q, opp(q)) = (q, q + 1): the pair sum and difference give the
 // moments and the even/odd (TRT) parts at once. BGK is the case omega_minus = omega_plus, which
-// the launcher passes; C only documents the intent at the call site.
+// the launcher passes; with C = BGK the relaxation is written for one rate (below), the same
+// update in fewer operations (its rounding differs from the TRT form's at omega_minus =
+// omega_plus).
 //
 // With A = sum/2 + (even part of the change) and B = dif/2 + (odd part), h_q* = A + B and
 // h_opp* = A - B, where, per pair (w_q the weight, c = c_q):
@@ -90,6 +92,7 @@ RBCFLOW_KERNEL_INLINE T collide_node(T* const* slot, std::ptrdiff_t k, T Fx, T F
   const T base_even = omega_plus * (drho - T(1.5) * rho * usq) - T(3) * g_plus * uF;
   const T keep_plus = T(0.5) - T(0.5) * omega_plus;
   const T keep_minus = T(0.5) - T(0.5) * omega_minus;
+  const T keep_bgk = T(1) - omega_plus;  // BGK: what stays of each population
   const T h0 = slot[0][k];
   slot[0][k] = h0 + T(w[0]) * base_even - omega_plus * h0;
   // The axis weight first; the diagonal weight is half of it (1/36 = 1/18 / 2), and halving is
@@ -109,14 +112,26 @@ RBCFLOW_KERNEL_INLINE T collide_node(T* const* slot, std::ptrdiff_t k, T Fx, T F
     }
     const T hq = slot[S == Swap::Local ? q : opp(q)][k];
     const T hp = slot[S == Swap::Local ? q + 1 : opp(q + 1)][k];
-    const T sum = hq + hp, dif = hq - hp;
-    const T cu = lattice_dot(q, ux, uy, uz);
-    const T cv = lattice_dot(q, vx, vy, vz);
-    const T cp = lattice_dot(q, px, py, pz);
-    const T a = be + keep_plus * sum + cu * cv;
-    const T b = cp + keep_minus * dif;
-    slot[S == Swap::Local ? opp(q) : q][k] = a + b;
-    slot[S == Swap::Local ? opp(q + 1) : q + 1][k] = a - b;
+    if constexpr (C == Collision::BGK) {
+      // One rate: A + B = base + (c.u)(c.V) + c.P + (1 - omega) h_q, A - B the same with -c.P
+      // and h_opp, without the pair's sum and difference (two operations a pair fewer).
+      const T cu = lattice_dot(q, ux, uy, uz);
+      const T cv = lattice_dot(q, vx, vy, vz);
+      const T cp = lattice_dot(q, px, py, pz);
+      const T t = be + cu * cv;
+      slot[S == Swap::Local ? opp(q) : q][k] = (t + cp) + keep_bgk * hq;
+      slot[S == Swap::Local ? opp(q + 1) : q + 1][k] = (t - cp) + keep_bgk * hp;
+    } else {
+      // (in this order: with the sum and difference first, GCC 12 schedules it 3-5 % faster)
+      const T sum = hq + hp, dif = hq - hp;
+      const T cu = lattice_dot(q, ux, uy, uz);
+      const T cv = lattice_dot(q, vx, vy, vz);
+      const T cp = lattice_dot(q, px, py, pz);
+      const T a = be + keep_plus * sum + cu * cv;
+      const T b = cp + keep_minus * dif;
+      slot[S == Swap::Local ? opp(q) : q][k] = a + b;
+      slot[S == Swap::Local ? opp(q + 1) : q + 1][k] = a - b;
+    }
   }
   return usq;
 }
