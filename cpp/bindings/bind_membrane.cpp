@@ -97,6 +97,16 @@ void bind_membrane(nb::module_& m) {
           },
           nb::arg("state"))
       .def(
+          "rescale_viscous_state",
+          [](mb::Membrane& self, CD x, double r) {
+            need(x.size() == 3 * static_cast<std::size_t>(self.nv()), "x must hold nv*3 doubles");
+            self.rescale_viscous_state(x.data(), r);
+          },
+          nb::arg("x"), nb::arg("r"),
+          "The SLS state into a time unit r times the old one (a time acceleration x r).")
+      .def("set_params", &mb::Membrane::set_params, nb::arg("params"),
+           "New moduli and viscosities (the law and the frame as built).")
+      .def(
           "strain_invariants",
           [](const mb::Membrane& self, CD x, D out) {
             need(x.size() == 3 * static_cast<std::size_t>(self.nv()) &&

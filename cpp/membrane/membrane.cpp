@@ -1,6 +1,7 @@
 #include "membrane/membrane.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "common/launch.hpp"
@@ -399,6 +400,32 @@ void Membrane::get_viscous_state(double* s) const {
 }
 void Membrane::set_viscous_state(const double* s) {
   for (std::size_t k = 0; k < visc_state_.size(); ++k) visc_state_[k] = s[k];
+  copies_stale_ = true;
+}
+
+void Membrane::set_params(const Params& p) {
+  if (p.form != p_.form || p.frame != p_.frame)
+    throw std::invalid_argument("set_params: the elastic law and the viscous frame stay as built");
+  p_ = p;
+  sk_ = skalak_coeffs(p_.form, p_.kS, p_.kalpha);
+}
+
+void Membrane::rescale_viscous_state(const double* x, double r) {
+  if (!(r > 0.0) || !std::isfinite(r))
+    throw std::invalid_argument("rescale_viscous_state: the ratio must be positive and finite");
+  const std::int32_t* tri = tri_.data();
+  const TriangleRef* ref = ref_.data();
+  double* st = visc_state_.data();
+  launch(nt_, [=](index_t t) {
+    const std::int32_t* v = tri + 3 * t;
+    double f0[3], f1[3], g[3], E[3];
+    deformation_gradient(x, v[0], v[1], v[2], ref[t], f0, f1);
+    cauchy_green(f0, f1, g);
+    green_strain(g, E);
+    double* s = st + kViscousState * t;
+    for (int c = 0; c < 3; ++c) s[c] = E[c] - r * (E[c] - s[c]);
+    for (int c = 3; c < kViscousState; ++c) s[c] *= r;
+  });
   copies_stale_ = true;
 }
 

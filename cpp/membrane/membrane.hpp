@@ -48,6 +48,14 @@ class Membrane {
   void get_viscous_state(double* s) const;
   void set_viscous_state(const double* s);
 
+  // A new time unit, r times the old one (a time acceleration changed by r, MODEL.md section 4;
+  // the moduli come anew through set_params): the SLS tensions grow by r, and E_prev is moved so
+  // that the next step's strain rate (E - E_prev) / dt is r times the last step's at the current
+  // positions x (nv*3). The state then means in the new unit what it meant in the old one.
+  void rescale_viscous_state(const double* x, double r);
+  // New parameters (the same law and frame): the moduli of another time unit.
+  void set_params(const Params& p);
+
   // per-triangle (I1, I2) at x (nt*2), signed dihedral angles per edge (ne)
   void strain_invariants(const double* x, double* out) const;
   void dihedral_angles(const double* x, double* theta) const;

@@ -60,6 +60,31 @@ class Checker:
             if any(s <= 0 for s in sizes):
                 self.fail(key, raw, "every length must be > 0")
             return sizes
+        if spec.kind == "acceleration":
+            return self.acceleration(key, raw, spec)
         number = self.quantity(key, raw, spec.unit)
+        self.bounds(key, number, spec, raw)
+        return number
+
+    def acceleration(self, key: str, raw: Any, spec: Key) -> float | str | tuple[float, float]:
+        """A fixed number, "auto", or an adaptive range [lo, hi] (numerics.time_acceleration)."""
+        if raw == "auto":
+            return "auto"
+        if isinstance(raw, (list, tuple)):
+            if len(raw) != 2 or any(isinstance(v, (bool, str)) for v in raw):
+                self.fail(key, raw, 'expected a number, "auto" or a range [lo, hi] of two numbers')
+            lo, hi = (self.quantity(key, v, spec.unit) for v in raw)
+            for v in (lo, hi):
+                self.bounds(key, v, spec, raw)
+            if not lo <= hi:
+                self.fail(key, raw, "the range [lo, hi] needs lo <= hi")
+            return (lo, hi)
+        if isinstance(raw, str):
+            try:
+                number = parse_quantity(raw, spec.unit)
+            except QuantityError:
+                self.fail(key, raw, f'expected a number ({spec.range_text()}), "auto" or [lo, hi]')
+        else:
+            number = self.quantity(key, raw, spec.unit)
         self.bounds(key, number, spec, raw)
         return number

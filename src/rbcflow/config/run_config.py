@@ -83,8 +83,9 @@ class RunConfig:
         for section in SCHEMA:
             values = asdict(getattr(self, section))
             values.pop("unit", None)  # derived from setup
-            if "size" in values:
-                values["size"] = list(values["size"])
+            for key in ("size", "time_acceleration"):  # TOML has arrays, not tuples
+                if isinstance(values.get(key), tuple):
+                    values[key] = list(values[key])
             out[section] = values
         return out
 

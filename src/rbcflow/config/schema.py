@@ -27,7 +27,7 @@ MAX_LATTICE_NODES = 1_000_000_000
 class Key:
     """One configuration key: its kind, SI unit (for quantities), default and allowed range."""
 
-    kind: str  # "quantity" | "int" | "choice" | "length3"
+    kind: str  # "quantity" | "int" | "choice" | "length3" | "acceleration"
     unit: str = ""  # SI unit string for quantities ("" = dimensionless)
     default: Any = None  # None = required (or resolved from other keys)
     lo: float | None = None
@@ -142,7 +142,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
             hi=100000,
             doc="lattice steps between two inside/outside classifications of the nodes",
         ),
-        "time_acceleration": _q("", 1.0, 1.0, 1000.0, doc="a: scale stiffness and load"),
+        "time_acceleration": Key(
+            "acceleration",
+            default=1.0,
+            lo=1.0,
+            hi=1000.0,
+            doc=(
+                'a: scale stiffness and load. A number (fixed), "auto" (adaptive: chosen and '
+                "changed during each phase from the time scale on which the cell and the flow "
+                "change, under the inertia, stiffness and Mach bounds; docs/units.md) or a "
+                "range [lo, hi] (adaptive within it)"
+            ),
+        ),
     },
     "protocol": {
         "steady_tolerance": _q("", 1e-2, 0.0, 0.1, lo_open=True, doc="|dD/dt| t / D at steady"),

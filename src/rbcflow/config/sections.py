@@ -76,7 +76,23 @@ class NumericsConfig:
     precision: str
     ibm_kernel: str
     classify_every: int
-    time_acceleration: float
+    # as written: a fixed a, "auto", or an adaptive range (lo, hi) (docs/units.md)
+    time_acceleration: float | str | tuple[float, float]
+
+    @property
+    def adaptive_acceleration(self) -> bool:
+        """Whether a is chosen during the run (rbcflow.solver.acceleration)."""
+        return not isinstance(self.time_acceleration, (int, float))
+
+    @property
+    def acceleration_range(self) -> tuple[float, float]:
+        """(lo, hi) of a: (a, a) when fixed, (1, 1000) for "auto"."""
+        a = self.time_acceleration
+        if a == "auto":
+            return (1.0, 1000.0)
+        if isinstance(a, tuple):
+            return (float(a[0]), float(a[1]))
+        return (float(a), float(a))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

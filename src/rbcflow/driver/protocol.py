@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from rbcflow.driver.acceleration import AccelerationControl
+
 MIN_SAMPLES = 20  # no phase decision on fewer samples than this
 WINDOW_FRACTION = 0.2
 
@@ -69,6 +71,8 @@ class ProtocolState:
     centring: dict[str, float] = field(
         default_factory=lambda: {"corrections": 0, "total_um": 0.0, "largest_um": 0.0}
     )
+    # an adaptive time acceleration's changes so far (rbcflow.driver.acceleration)
+    acceleration_changes: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -80,6 +84,7 @@ class ProtocolState:
             "relaxation": None if self.relaxation is None else vars(self.relaxation),
             "block_steps_done": self.block_steps_done,
             "centring": dict(self.centring),
+            "acceleration_changes": self.acceleration_changes,
         }
 
     @classmethod
@@ -95,6 +100,7 @@ class ProtocolState:
         )
         if "centring" in d:
             s.centring = dict(d["centring"])
+        s.acceleration_changes = int(d.get("acceleration_changes", 0))
         s.loading = None if d["loading"] is None else PhaseResult(**d["loading"])
         s.relaxation = None if d["relaxation"] is None else PhaseResult(**d["relaxation"])
         return s
@@ -232,11 +238,23 @@ def check_relaxation(
 class Protocol:
     """Drives a Simulation through loading and relaxation, sample by sample."""
 
-    def __init__(self, sim: Any, sample_steps: int, crit: Criteria, state: ProtocolState | None):
+    def __init__(
+        self,
+        sim: Any,
+        sample_steps: int,
+        crit: Criteria,
+        state: ProtocolState | None,
+        control: AccelerationControl | None = None,
+    ):
         self.sim = sim
-        self.sample_steps = int(sample_steps)
         self.crit = crit
         self.state = state if state is not None else ProtocolState()
+        # an adaptive a: the block length follows a (the sample interval stays what it is)
+        self.control = control
+        self.sample_steps = int(sample_steps)
+        if control is not None:
+            self.sample_interval_s = float(sim.cfg.protocol.sample_interval)
+            self.sample_steps = self._steps_per_sample()
         self.oscillating = sim.cfg.setup == "shear"
         # a fresh run switches the load on now; a resumed one only restores it
         fresh = not self.state.samples
@@ -246,9 +264,9 @@ class Protocol:
             sim.set_load(False)
         # per-phase (t, D) columns, kept alongside the sample rows so that each check is a few
         # numpy operations on views, without converting the rows again
-        self._columns: dict[str, tuple[_Column, _Column]] = {
-            "loading": (_Column(), _Column()),
-            "relaxation": (_Column(), _Column()),
+        self._columns: dict[str, tuple[_Column, _Column, _Column]] = {
+            "loading": (_Column(), _Column(), _Column()),
+            "relaxation": (_Column(), _Column(), _Column()),
         }
         for row in self.state.samples:
             self._add_column(row)
@@ -264,10 +282,14 @@ class Protocol:
     def done(self) -> bool:
         return self.state.phase == "done"
 
+    def _steps_per_sample(self) -> int:
+        return int(self.sim.units.steps(self.sample_interval_s))
+
     def _add_column(self, row: dict[str, Any]) -> None:
-        t, d = self._columns[row["phase"]]
+        t, d, phi = self._columns[row["phase"]]
         t.append(row["time_s"])
         d.append(row["D"])
+        phi.append(row.get("phi_rad", 0.0))
 
     def _append(self, row: dict[str, Any]) -> None:
         self.state.samples.append(row)
@@ -275,7 +297,13 @@ class Protocol:
 
     def _record(self) -> dict[str, Any]:
         obs = self.sim.observables()
-        row = {"time_s": self.sim.time_s, "phase": self.state.phase, **obs}
+        row = {
+            "time_s": self.sim.time_s,
+            "step": getattr(self.sim, "steps", 0),
+            "phase": self.state.phase,
+            **obs,
+            "time_acceleration": getattr(self.sim, "time_acceleration", 1.0),
+        }
         self._append(row)
         return row
 
@@ -293,7 +321,7 @@ class Protocol:
 
     def phase_arrays(self, phase: str) -> tuple[np.ndarray, np.ndarray]:
         """(t, D) of the samples of one phase so far."""
-        t, d = self._columns[phase]
+        t, d, _ = self._columns[phase]
         return t.view(), d.view()
 
     def advance(self, max_steps: int | None = None) -> dict[str, Any] | None:
@@ -311,6 +339,7 @@ class Protocol:
         if st.block_steps_done < self.sample_steps:
             return None
         st.block_steps_done = 0
+        phase_before = st.phase
         row = self._record()
         self._hold(row)
         st, crit = self.state, self.crit
@@ -337,4 +366,21 @@ class Protocol:
                     ended is not None, ended or "max_relax_time", t[-1] - t[0]
                 )
                 st.phase = "done"
+        if self.control is not None and not self.done:
+            self._adapt(phase_before)
         return row
+
+    def _adapt(self, phase_before: str) -> None:
+        """The adaptive a for the next block (rbcflow.driver.acceleration)."""
+        st, sim = self.state, self.sim
+        load_on = st.phase == "loading"
+        a_now = sim.units.time_acceleration
+        if st.phase != phase_before:
+            a = self.control.at_switch(load_on)
+        else:
+            t, d, phi = (c.view() for c in self._columns[st.phase])
+            a = self.control.next(a_now, self.control.time_scale(t, d, phi, self.d_rest, load_on), load_on)
+        if a != a_now:
+            sim.change_time_acceleration(a)
+            self.sample_steps = self._steps_per_sample()
+            st.acceleration_changes += 1

@@ -19,6 +19,7 @@ from typing import Any
 
 from rbcflow import _core
 from rbcflow.config import RunConfig
+from rbcflow.driver.acceleration import AccelerationControl
 from rbcflow.driver.checkpoints import remove_stray_temporaries, restore_solver, solver_state
 from rbcflow.driver.cost import RunEstimate, estimate_run
 from rbcflow.driver.pacing import CALL_WALL_S, CallPacer
@@ -117,7 +118,10 @@ class Runner:
 
     def _ts_row(self, row: dict[str, Any]) -> dict[str, Any]:
         out = {k: row[k] for k in TS_COLUMNS if k in row}
-        out["step"] = int(round(row["time_s"] / self.sim.units.time_unit))
+        if "step" not in row:  # samples of checkpoints written before the step was recorded
+            out["step"] = int(round(row["time_s"] / self.sim.units.time_unit))
+        if "time_acceleration" not in row:
+            out["time_acceleration"] = self.sim.units.time_acceleration
         return out
 
     # ---- the loop --------------------------------------------------------------------------
@@ -139,7 +143,12 @@ class Runner:
         if isinstance(marked, dict) and marked.get("wall"):
             self.estimate.wall = dict(marked["wall"])  # timed by an earlier session of the run
         try:
-            protocol = Protocol(self.sim, self.sample_steps, self.crit, self.state)
+            control = (
+                AccelerationControl(self.sim.derived.acceleration)
+                if self.cfg.numerics.adaptive_acceleration
+                else None
+            )
+            protocol = Protocol(self.sim, self.sample_steps, self.crit, self.state, control)
             code = self._loop(protocol, signals)
             if code is not None:
                 return code
@@ -230,7 +239,7 @@ class Runner:
         self._checkpoint(protocol)
         self.rundir.set_status("interrupted", signal=signum)
         sim, done = self.sim, protocol.state.block_steps_done
-        within = f", {done} of the {self.sample_steps} steps to the next sample" if done else ""
+        within = f", {done} of the {protocol.sample_steps} steps to the next sample" if done else ""
         print(
             f"rbcflow: checkpoint written at t = "
             f"{sim.time_s:.6g} s (step {sim.steps}{within}); continue with: "

@@ -40,6 +40,7 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("centroid_y_um", float),
     ("centroid_z_um", float),
     ("phi_rad", float),
+    ("time_acceleration", float),  # a during the block that ended at this sample
 )
 NAMES = tuple(name for name, _ in COLUMNS)
 PHASES = ("loading", "relaxation")

@@ -18,6 +18,7 @@ import numpy as np
 
 from rbcflow.config import RunConfig
 from rbcflow.errors import ConfigError
+from rbcflow.solver.acceleration import AccelerationLimits
 from rbcflow.solver.loads import Box, Load, make_load
 from rbcflow.solver.membrane import MembraneParams
 from rbcflow.solver.mesh import Mesh
@@ -92,6 +93,7 @@ class Derived:
     inertia: InertiaReport
     stiffness: float  # the stiffest membrane modulus over the lattice viscosity
     sigma_Pa: float  # the load's characteristic stress (MODEL.md section 7)
+    acceleration: AccelerationLimits  # what bounds a (an adaptive a's start is units' a)
 
     @property
     def has_walls(self) -> bool:
@@ -101,12 +103,15 @@ class Derived:
 def derive(cfg: RunConfig) -> Derived:
     """Check every setting that needs the lattice and return what they give (ConfigError if not)."""
     num, cell, fluid = cfg.numerics, cfg.cell, cfg.fluid
-    u = LatticeUnits.from_config(cfg)
+    u = LatticeUnits.from_config(cfg)  # at a = 1 where a is adaptive
     load = make_load(cfg.setup, cfg.load.strength, fluid.mu_out, cfg.load.fraction)
     box = Box.from_size(cfg.box.size, u.dx)
     mesh = rbc_mesh(num.mesh_frequency, cell.radius, (cell.C0, cell.C1, cell.C2))
     triangles = np.ascontiguousarray(mesh.triangles, dtype=np.int32)
     x_rest_m = load.orient(np.asarray(mesh.points, dtype=np.float64))
+    limits = acceleration_limits(cfg, u, box, load, x_rest_m, triangles)
+    if num.adaptive_acceleration:
+        u = u.with_acceleration(limits.start)  # checked below as a fixed a would be
     x0 = x_rest_m / u.dx + box.centre_lattice
     _check_geometry(cfg, u, box, load, mesh, x0)
     lattice = Lattice(
@@ -125,6 +130,43 @@ def derive(cfg: RunConfig) -> Derived:
         inertia=inertia,
         stiffness=stiffness,
         sigma_Pa=float(load.sigma(x_rest_m, triangles)),
+        acceleration=limits,
+    )
+
+
+def stiffest_modulus(cfg: RunConfig) -> tuple[str, float]:
+    """The explicit coupling's stiffest small-strain modulus (N/m) and the setting behind it:
+    the law's area modulus K (the shear modulus is always the smaller), or the SLS spring k'
+    when mu_m > 0 (the Maxwell branch answers a fast strain with k' on top of the elastic law)."""
+    cell = cfg.cell
+    law = MembraneParams(kS=cell.kS, kalpha=cell.kalpha, skalak_form=cell.skalak_form)
+    stiff = {"cell.kalpha": law.area_modulus()}
+    if cell.mu_m > 0:
+        stiff["cell.kprime_ratio"] = cell.kprime
+    return max(stiff.items(), key=lambda kv: kv[1])
+
+
+def acceleration_limits(
+    cfg: RunConfig, u: LatticeUnits, box: Box, load: Load, x_rest_m: np.ndarray, tri: np.ndarray
+) -> AccelerationLimits:
+    """The bounds on a (rbcflow.solver.acceleration), from the units ``u`` at any a."""
+    u1 = u.with_acceleration(1.0)
+    lo, hi = cfg.numerics.acceleration_range
+    rate = load.rate_scale()
+    _, modulus = stiffest_modulus(cfg)
+    v = load.max_velocity(box, x_rest_m, tri)
+    return AccelerationLimits(
+        lo=lo,
+        hi=hi,
+        units1=u1,
+        radius_m=cfg.cell.radius,
+        mu_out=cfg.fluid.mu_out,
+        box_min_m=min(box.size_m),
+        stiffness1=u1.surface_modulus(modulus) / u1.dynamic_viscosity(cfg.fluid.mu_out),
+        stiffness_bound=MAX_MEMBRANE_STIFFNESS[cfg.numerics.ibm_kernel],
+        mach1=abs(u1.velocity(v)) / math.sqrt(1.0 / 3.0),
+        t_cell_s=response_time(cfg),
+        t_flow_s=1.0 / rate if rate > 0 else math.inf,
     )
 
 
@@ -180,20 +222,13 @@ def _check_flow(
     # The shortest time scale: the cell's response time, or the load's own time 1/gdot where
     # the load is a flow (docs/units.md).
     cell = cfg.cell
-    law = MembraneParams(kS=cell.kS, kalpha=cell.kalpha, skalak_form=cell.skalak_form)
     t_cell = response_time(cfg)
     rate = load.rate_scale()
     t_min = min(t_cell, 1.0 / rate) if rate > 0 else t_cell
     inertia = inertia_report(u, cfg.cell.radius, cfg.fluid.mu_out, min(box.size_m), t_min)
     check_inertia(inertia)
-    # The explicit coupling's stiffest small-strain modulus: the law's area modulus K (the
-    # shear modulus is always the smaller), or the SLS spring k' when mu_m > 0 (the Maxwell
-    # branch answers a fast strain with k' on top of the elastic law).
     mu_lat = u.dynamic_viscosity(cfg.fluid.mu_out)
-    stiff = {"cell.kalpha": law.area_modulus()}
-    if cell.mu_m > 0:
-        stiff["cell.kprime_ratio"] = cell.kprime
-    name, modulus = max(stiff.items(), key=lambda kv: kv[1])
+    name, modulus = stiffest_modulus(cfg)
     stiffness = u.surface_modulus(modulus) / mu_lat
     bound = MAX_MEMBRANE_STIFFNESS[cfg.numerics.ibm_kernel]
     if stiffness > bound:

@@ -275,6 +275,25 @@ class Fluid:
         )
         self.core.set_populations(np.ascontiguousarray(f))
 
+    def rescale_time_unit(self, r: float) -> None:
+        """Put the fluid's state into a time unit r times the old one (a time acceleration
+        changed by r; rbcflow.solver.acceleration). The SI state stays what it was: velocities,
+        the density's departure from 1 (pressure, M L^-1 T^-2) and the non-equilibrium part
+        (the viscous stress, at a viscosity that keeps its lattice value) all grow by r. Each
+        node's populations f = f_eq(rho, u) + f_neq, u the force-corrected velocity, become
+        f_eq(1 + r (rho - 1), r u) + r f_neq, and the force field grows by r (it is the next
+        step's to recompute, at the new moduli)."""
+        if not (r > 0 and math.isfinite(r)):
+            raise ConfigError("time-unit ratio", r, "a positive finite number")
+        f = self.populations()
+        rho, u = self.macroscopic()
+        feq = _equilibrium(rho, u)
+        f -= feq
+        f *= r
+        f += _equilibrium(1.0 + r * (rho - 1.0), r * u)
+        self.core.set_populations(np.ascontiguousarray(f))
+        self.force *= r
+
     def populations(self) -> np.ndarray:
         """Canonical populations f_q(x), shape (19, nx, ny, nz), float64, whatever the parity."""
         f = np.empty((Q, *self.shape))
@@ -301,3 +320,10 @@ class Fluid:
         for p, t in enumerate(np.asarray(state["tau"], dtype=float)):
             self.core.set_tau(p, float(t))
         self.core.set_time_step(int(state["time_step"]))
+
+
+def _equilibrium(rho: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The D3Q19 second-order equilibrium, shape (19, nx, ny, nz), of fields rho and u."""
+    cu = np.einsum("qa,xyza->qxyz", C.astype(float), u)
+    u2 = (u**2).sum(axis=-1)
+    return (W[:, None, None, None] * rho) * (1.0 + 3.0 * cu + 4.5 * cu**2 - 1.5 * u2)

@@ -23,6 +23,7 @@ from rbcflow.solver.checks import KERNEL_WIDTH, derive
 from rbcflow.solver.fluid import Fluid
 from rbcflow.solver.membrane import MembraneModel, MembraneParams
 from rbcflow.solver.mesh import Mesh
+from rbcflow.solver.units import LatticeUnits
 from rbcflow.solver.observables import shape_observables
 
 # Volume drift beyond which a run is stopped as broken (the paper's membrane conserves volume).
@@ -55,19 +56,9 @@ class Simulation:
             walls=self._walls(on=False),
         )
         self.fluid.set_tau(1, tau_in)
-        mu_m = u.membrane_viscosity(cell.mu_m)
         self.membrane = MembraneModel(
             Mesh(x0, self.triangles),  # the rest shape, placed, is the stress-free reference
-            MembraneParams(
-                kS=u.surface_modulus(cell.kS),
-                kalpha=u.surface_modulus(cell.kalpha),
-                kB=u.bending_modulus(cell.kB),
-                mu_s=mu_m,
-                mu_d=mu_m,
-                k_prime_factor=cell.kprime_ratio,
-                skalak_form=cell.skalak_form,
-                viscosity_frame=cell.viscosity_frame,
-            ),
+            self._membrane_params(u),
         )
         solver_cls = (
             _core.coupled.CoupledSolver64
@@ -84,8 +75,55 @@ class Simulation:
             num.classify_every,
         )
         self.load_on = False
+        # physical time at the last change of a, and the step count then: the time advances
+        # by the current time unit a dt per step
+        self.clock_time_s, self.clock_step = 0.0, 0
         self.volume0 = self.observables()["volume_um3"]
         self.tracked_vertex = self._pick_tracked_vertex()
+
+    def _membrane_params(self, u: LatticeUnits) -> MembraneParams:
+        cell = self.cfg.cell
+        mu_m = u.membrane_viscosity(cell.mu_m)
+        return MembraneParams(
+            kS=u.surface_modulus(cell.kS),
+            kalpha=u.surface_modulus(cell.kalpha),
+            kB=u.bending_modulus(cell.kB),
+            mu_s=mu_m,
+            mu_d=mu_m,
+            k_prime_factor=cell.kprime_ratio,
+            skalak_form=cell.skalak_form,
+            viscosity_frame=cell.viscosity_frame,
+        )
+
+    # ---- time acceleration ---------------------------------------------------------------------
+    @property
+    def time_acceleration(self) -> float:
+        return self.units.time_acceleration
+
+    def change_time_acceleration(self, a: float) -> None:
+        """Run on at time acceleration ``a`` (rbcflow.solver.acceleration), the physical state
+        unchanged: the fluid's velocities, pressure and viscous stresses and the SLS tensions
+        go into the new time unit (r = a_new / a_old times their lattice values), the membrane
+        moduli and the load are set anew from the new units (not scaled, so that a resumed run
+        gets the same bits), and the clock goes on from the time reached."""
+        old = self.units.time_acceleration
+        if a == old:
+            return
+        r = a / old
+        t = self.time_s
+        self.fluid.rescale_time_unit(r)
+        x = np.ascontiguousarray(np.asarray(self.solver.positions, dtype=np.float64)).ravel()
+        self.membrane.core.rescale_viscous_state(x, r)
+        self.set_time_unit(a, t, self.steps)
+
+    def set_time_unit(self, a: float, clock_time_s: float, clock_step: int) -> None:
+        """The units, moduli, load and clock of time acceleration ``a`` without touching the
+        solver's state (a resumed run restores that next)."""
+        self.units = self.units.with_acceleration(a)
+        self.membrane.params = self._membrane_params(self.units)
+        self.membrane.core.set_params(self.membrane.params.to_core())
+        self.set_load(self.load_on)
+        self.clock_time_s, self.clock_step = float(clock_time_s), int(clock_step)
 
     # ---- load switching ------------------------------------------------------------------------
     def _walls(self, on: bool) -> dict[str, tuple[float, float, float]] | None:
@@ -130,7 +168,7 @@ class Simulation:
 
     @property
     def time_s(self) -> float:
-        return self.units.seconds(self.steps)
+        return self.clock_time_s + self.units.seconds(self.steps - self.clock_step)
 
     def advance(self, n: int) -> None:
         done, code, max_mach = self.solver.run(int(n))

@@ -73,13 +73,21 @@ class LatticeUnits:
         return cls(dx=dx, dt=dt, rho=rho, time_acceleration=time_acceleration)
 
     @classmethod
-    def from_config(cls, cfg: RunConfig) -> LatticeUnits:
+    def from_config(cls, cfg: RunConfig, time_acceleration: float | None = None) -> LatticeUnits:
         """The units of a run: R, tau_out and a from ``numerics``, r, mu_out, rho from the cell
-        and the fluid."""
+        and the fluid. An adaptive a (rbcflow.solver.acceleration) gives the units at a = 1
+        unless ``time_acceleration`` is given."""
         c, n, f = cfg.cell, cfg.numerics, cfg.fluid
-        return cls.from_cell(
-            c.radius, n.radius_lattice, f.mu_out, f.rho, n.tau, n.time_acceleration
-        )
+        if time_acceleration is None:
+            fixed = n.time_acceleration
+            time_acceleration = 1.0 if n.adaptive_acceleration else float(fixed)  # type: ignore[arg-type]
+        return cls.from_cell(c.radius, n.radius_lattice, f.mu_out, f.rho, n.tau, time_acceleration)
+
+    def with_acceleration(self, time_acceleration: float) -> LatticeUnits:
+        """The same lattice at another time acceleration."""
+        if not time_acceleration >= 1.0:
+            raise ConfigError("numerics.time_acceleration", time_acceleration, "must be >= 1")
+        return LatticeUnits(self.dx, self.dt, self.rho, float(time_acceleration))
 
     # ---- base units ---------------------------------------------------------------------
     @property
