@@ -76,7 +76,8 @@ def run(out: Path, only: list[str], threads: int) -> None:
         env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
         print(name, flush=True)
         subprocess.run(
-            [sys.executable, "-m", "rbcflow", "--threads", str(threads), "run", "--no-progress", *cmd],
+            [sys.executable, "-m", "rbcflow", "--threads", str(threads), "run", "--no-progress"]
+            + cmd,
             env=env,
             check=False,
         )
@@ -102,9 +103,8 @@ def table(out: Path) -> None:
         if name not in done or not name.endswith("-auto"):
             continue
         stem = name[: -len("-auto")]
-        refs = sorted(
-            (n for n in done if n.startswith(stem + "-a")), key=lambda n: float(n.rsplit("-a", 1)[1])
-        )
+        refs = [n for n in done if n.startswith(stem + "-a")]
+        refs.sort(key=lambda n: float(n.rsplit("-a", 1)[1]))
         auto = _series(out / name)
         for n in [*refs, name]:
             s = done[n]

@@ -53,9 +53,14 @@ def test_grid_rounds_down_onto_round_values() -> None:
     [("auto", "auto"), ([2, 30], (2.0, 30.0)), (7, 7.0), ("7", 7.0)],
 )
 def test_time_acceleration_takes_a_number_auto_or_a_range(value, expected) -> None:
-    cfg = load_config(EXAMPLES / "shear.toml", [f"numerics.time_acceleration={value!r}"
-                                                if isinstance(value, str) else
-                                                f"numerics.time_acceleration={value}"])
+    cfg = load_config(
+        EXAMPLES / "shear.toml",
+        [
+            f"numerics.time_acceleration={value!r}"
+            if isinstance(value, str)
+            else f"numerics.time_acceleration={value}"
+        ],
+    )
     assert cfg.numerics.time_acceleration == expected
     assert cfg.numerics.adaptive_acceleration == (not isinstance(expected, float))
     # the resolved configuration reads back to the same setting
@@ -227,8 +232,10 @@ def test_doubling_a_halfway_lands_where_the_fixed_a_run_lands() -> None:
     change = abs(oa["D"] - mid)
     diff = abs(oa["D"] - ob["D"])
     dv = np.abs(va - vb).max() / np.abs(va).max()
-    print(f"D: {mid:.5g} -> {oa['D']:.5g} (fixed a), {ob['D']:.5g} (doubled); "
-          f"|dD| = {diff:.3g} = {diff / change:.3g} of the change; fluid {dv:.3g} relative")
+    print(
+        f"D: {mid:.5g} -> {oa['D']:.5g} (fixed a), {ob['D']:.5g} (doubled); "
+        f"|dD| = {diff:.3g} = {diff / change:.3g} of the change; fluid {dv:.3g} relative"
+    )
     assert change > 0
     # measured 1.4e-4 of the change of D and 4e-4 of the fluid's velocity (R = 4, a = 5 -> 10):
     # the coarser time step of the second half and the inertia the doubled a adds; a state

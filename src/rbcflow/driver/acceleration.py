@@ -9,8 +9,8 @@ mean (the value at the window's middle, where the slope is taken): the time
 the cell's deformation would take to change by its own size at the present rate, counting its
 stretching (dD/dt) and its turning (a shape of deformation D turned by dphi changes by about
 2 D dphi: D e^{2 i phi} is the in-plane deformation), and the flow's own time (the membrane's
-tank-treading and the flow's momentum do not show in the shape). The a that the bounds allow at t_min
-(rbcflow.solver.acceleration.AccelerationLimits.choose) is then taken at once where it is
+tank-treading and the flow's momentum do not show in the shape). The a that the bounds allow at
+t_min (rbcflow.solver.acceleration.AccelerationLimits.choose) is then taken at once where it is
 smaller than the present a, and approached one grid step (20-25 %) per sample where it is
 larger, so that a fast change that the slope has not yet seen has a few samples to show
 itself. Right after a switch (t = 0, the release) nothing has been measured: a starts from the

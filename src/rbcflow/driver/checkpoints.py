@@ -2,9 +2,10 @@
 
 The raw (shifted) lattice populations with their AA parity, the vertex positions, the SLS
 internal stresses and the inside-node list, at the step count, with the time acceleration the
-state is in and the clock (physical time and step at its last change): a run restarted from them repeats
-the uninterrupted one bit for bit at the same thread count (docs/protocol.md, "Stopping"). The
-protocol's and the outputs' state travel in the same checkpoint's metadata (rbcflow.driver.runner).
+state is in and the clock (physical time and step at its last change): a run restarted from them
+repeats the uninterrupted one bit for bit at the same thread count (docs/protocol.md,
+"Stopping"). The protocol's and the outputs' state travel in the same checkpoint's metadata
+(rbcflow.driver.runner).
 """
 
 from __future__ import annotations

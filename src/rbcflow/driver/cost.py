@@ -15,12 +15,12 @@ C++ core and the Python side allocate them (docs/configuration.md, "Cost estimat
   copies of the populations) or writing a fluid snapshot. The run needs resident + the largest.
 
 The step count is a range: at most what the protocol's time limits allow, and as expected the
-time the cell needs, about 7 response times for the loading and 5 for the relaxation, with the
-response time (mu_out r + mu_m) / G of the small-strain shear modulus G (the one
-``rbcflow.solver.checks`` uses for the inertia guard). It is an estimate: a stiff or very slow
-cell, or a criterion that needs more samples, ends elsewhere between the two. The wall time is
-the measured wall time per step of the run itself times these counts (``Runner`` measures it on
-its first steps).
+time the model of rbcflow.driver.duration gives each phase (the cell's viscoelastic response,
+its bending mode, the flow's own time 1/gdot and the criteria), turned into steps at the run's
+time acceleration, fixed or adaptive. It is an estimate, within a factor 1.5 on the measured
+points it was checked on (docs/study.md); a relaxation that stalls, or a criterion that needs
+more samples, ends elsewhere between the two. The wall time is the measured wall time per step
+of the run itself times these counts (``Runner`` measures it on its first steps).
 """
 
 from __future__ import annotations
@@ -31,13 +31,17 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rbcflow.config import RunConfig
+from rbcflow.driver.duration import phase_durations, steps_adaptive, steps_fixed
 from rbcflow.driver.protocol import MIN_SAMPLES
 from rbcflow.errors import ConfigError
 from rbcflow.formatting import duration, mebibytes
-from rbcflow.solver.checks import response_time
+from rbcflow.solver.checks import acceleration_limits, response_time
 from rbcflow.solver.loads import make_load
 from rbcflow.solver.loads.base import Box, Load
+from rbcflow.solver.shapes import rbc_mesh
 from rbcflow.solver.units import LatticeUnits
 
 MIB = 2**20
@@ -71,9 +75,6 @@ BASE_BYTES = 200 * MIB
 # any step ran; a run measures its own wall time per step on its first steps.
 CORE_S_PER_NODE = 12.2e-9
 CORE_S_PER_VERTEX = 1.65e-6
-# The protocol's expected durations in cell response times (docs/protocol.md).
-LOADING_RESPONSE_TIMES = 7.0
-RELAXATION_RESPONSE_TIMES = 5.0
 
 
 def padded_stride(n: int, itemsize: int) -> int:
@@ -106,15 +107,20 @@ class RunEstimate:
     t_cell_s: float
     steps_expected: int
     steps_max: int
+    durations: dict[str, float] = field(default_factory=dict)  # PhaseDurations, s
+    time_acceleration: str = ""  # "6", or "auto in [1, 200]"
+    acceleration_span: tuple[float, float] = (math.nan, math.nan)  # the a the estimate ran at
     wall: dict[str, Any] = field(default_factory=dict)  # filled once steps were timed
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["shape"] = list(self.shape)
+        d["acceleration_span"] = list(self.acceleration_span)
         d["note"] = (
-            "estimate: steps_expected from the cell response time t_cell (loading ~7 t_cell, "
-            "relaxation ~5 t_cell, at least 20 samples each), steps_max from the protocol's "
-            "time limits; wall from the measured wall time per step"
+            "estimate: steps_expected from the model's phase durations (rbcflow.driver.duration: "
+            "viscoelastic response, bending mode, the flow's 1/gdot; at least 20 samples each) "
+            "at the run's time acceleration, steps_max from the protocol's time limits; wall "
+            "from the measured wall time per step"
         )
         return d
 
@@ -129,12 +135,21 @@ class RunEstimate:
             f"{mebibytes(m['phase'])}, membrane {mebibytes(m['membrane'])}, peak extra "
             f"{mebibytes(m['transient'])} for {m['transient_cause']}) of "
             f"{mebibytes(self.machine_memory_mib)} ({self.machine_memory_source})",
-            f"rbcflow: steps (estimate): ~{self.steps_expected} expected (t_cell = "
-            f"{self.t_cell_s:.3g} s: loading ~{LOADING_RESPONSE_TIMES:g}, relaxation "
-            f"~{RELAXATION_RESPONSE_TIMES:g} t_cell), at most {self.steps_max} (time limits); "
-            f"dt = {self.dt_s:.3g} s, {self.sample_steps} steps per sample",
+            f"rbcflow: steps (estimate): ~{self.steps_expected} expected (loading "
+            f"~{duration(self.durations['loading_s'])}, relaxation "
+            f"~{duration(self.durations['relaxation_s'])} of physical time; t_cell = "
+            f"{self.t_cell_s:.3g} s), at most {self.steps_max} (time limits); {self._dt_text()}",
         ]
         return "\n".join(lines)
+
+    def _dt_text(self) -> str:
+        lo, hi = self.acceleration_span
+        if self.time_acceleration.startswith("auto"):
+            return (
+                f"time acceleration {self.time_acceleration}, expected {lo:g} to {hi:g}; dt = "
+                f"{self.dt_s:.3g} s and {self.sample_steps} steps per sample at the start"
+            )
+        return f"dt = {self.dt_s:.3g} s, {self.sample_steps} steps per sample"
 
     @property
     def core_s_per_step(self) -> float:
@@ -205,18 +220,43 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
     mem["total"] = (sum(parts.values()) + extra) / MIB
     machine, source = machine_memory()
 
-    sample_steps = u.steps(cfg.protocol.sample_interval)
-    block_s = sample_steps * u.time_unit
     p = cfg.protocol
-
-    def blocks(seconds: float) -> int:
-        return max(1, math.ceil(seconds / block_s - 1e-9))
-
+    block_s = p.sample_interval  # a block is sample_steps whole steps: ~ one sample interval
     t_cell = response_time(cfg)
-    max_l, max_r = blocks(p.max_load_time), blocks(p.max_relax_time)
+    mesh = rbc_mesh(f, cfg.cell.radius, (cfg.cell.C0, cfg.cell.C1, cfg.cell.C2))
+    tri = np.ascontiguousarray(mesh.triangles, dtype=np.int32)
+    x_rest = load.orient(np.asarray(mesh.points, dtype=np.float64))
+    dur = phase_durations(cfg, float(load.sigma(x_rest, tri)))
     # no phase ends before MIN_SAMPLES samples (the first is its t = 0 sample)
-    exp_l = min(max_l, max(MIN_SAMPLES - 1, blocks(LOADING_RESPONSE_TIMES * t_cell)))
-    exp_r = min(max_r, max(MIN_SAMPLES - 1, blocks(RELAXATION_RESPONSE_TIMES * t_cell)))
+    least = MIN_SAMPLES - 1
+    if num.adaptive_acceleration:
+        lim = acceleration_limits(cfg, u, box, load, x_rest, tri)
+        u = u.with_acceleration(lim.start)
+        sample_steps = u.steps(p.sample_interval)
+        # the longest a phase can take: its time limit at the smallest a the range allows
+        u_lo = u.with_acceleration(lim.lo)
+        per_block_lo = u_lo.steps(p.sample_interval)
+        steps_max = (
+            _blocks(p.max_load_time, block_s) + _blocks(p.max_relax_time, block_s)
+        ) * per_block_lo
+        n_l, lo_l, hi_l = steps_adaptive(dur.loading_s, dur.tau_load_s, True, lim, block_s, least)
+        n_r, lo_r, hi_r = steps_adaptive(dur.relaxation_s, dur.tau_s, False, lim, block_s, least)
+        steps_expected = min(steps_max, n_l + n_r)
+        span = (min(lo_l, lo_r), max(hi_l, hi_r))
+        acc_text = f"auto in [{lim.lo:g}, {lim.hi:g}]"
+    else:
+        sample_steps = u.steps(p.sample_interval)
+        block = sample_steps * u.time_unit
+        steps_max = (_blocks(p.max_load_time, block) + _blocks(p.max_relax_time, block)) * (
+            sample_steps
+        )
+        steps_expected = min(
+            steps_max,
+            steps_fixed(dur.loading_s, block, sample_steps, least)
+            + steps_fixed(dur.relaxation_s, block, sample_steps, least),
+        )
+        span = (u.time_acceleration, u.time_acceleration)
+        acc_text = f"{u.time_acceleration:g}"
     return RunEstimate(
         shape=(nx, ny, nz),
         nodes=n,
@@ -228,9 +268,16 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
         dt_s=u.time_unit,
         sample_steps=sample_steps,
         t_cell_s=t_cell,
-        steps_expected=(exp_l + exp_r) * sample_steps,
-        steps_max=(max_l + max_r) * sample_steps,
+        steps_expected=steps_expected,
+        steps_max=steps_max,
+        durations=dur.to_dict(),
+        time_acceleration=acc_text,
+        acceleration_span=span,
     )
+
+
+def _blocks(seconds: float, block_s: float) -> int:
+    return max(1, math.ceil(seconds / block_s - 1e-9))
 
 
 def check_memory(est: RunEstimate, cfg: RunConfig) -> None:

@@ -379,7 +379,9 @@ class Protocol:
             a = self.control.at_switch(load_on)
         else:
             t, d, phi = (c.view() for c in self._columns[st.phase])
-            a = self.control.next(a_now, self.control.time_scale(t, d, phi, self.d_rest, load_on), load_on)
+            a = self.control.next(
+                a_now, self.control.time_scale(t, d, phi, self.d_rest, load_on), load_on
+            )
         if a != a_now:
             sim.change_time_acceleration(a)
             self.sample_steps = self._steps_per_sample()

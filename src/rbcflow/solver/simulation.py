@@ -23,8 +23,8 @@ from rbcflow.solver.checks import KERNEL_WIDTH, derive
 from rbcflow.solver.fluid import Fluid
 from rbcflow.solver.membrane import MembraneModel, MembraneParams
 from rbcflow.solver.mesh import Mesh
-from rbcflow.solver.units import LatticeUnits
 from rbcflow.solver.observables import shape_observables
+from rbcflow.solver.units import LatticeUnits
 
 # Volume drift beyond which a run is stopped as broken (the paper's membrane conserves volume).
 MAX_VOLUME_CHANGE = 0.10
@@ -38,7 +38,7 @@ class Simulation:
 
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
-        num, cell = cfg.numerics, cfg.cell
+        num = cfg.numerics
         # every derived setting is checked before the lattice and the membrane are allocated
         d = derive(cfg)
         self.derived = d

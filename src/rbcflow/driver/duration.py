@@ -1,0 +1,128 @@
+"""How long a run's two phases last, in physical time and in lattice steps, before it starts.
+
+The protocol ends each phase by a criterion on D(t) (rbcflow.driver.protocol), so a phase lasts
+as long as the slowest mode of the cell and the flow that still shows in D. Four time scales make
+the model (docs/study.md, "What a point costs"):
+
+- the viscoelastic response tau = (C_FLUID mu_out r + C_MEMBRANE mu_m) / G, the time of the
+  fitted t_R (G the law's small-strain shear modulus; C_FLUID ~ 5 counts the cytoplasm's five
+  times higher viscosity and the flow around the cell). In the four-roll mill the loading is
+  driven faster, 1 / tau_L = 1 / tau + FOURROLL_LOADING_RATE gdot (the fitted t_L shrinks so);
+- the bending mode t_b = mu_out r^3 / kB (0.36 s for the paper's cell): the slow settling of the
+  shape after the fast response. It shows in D only at small strain eps = sigma r / G, so its
+  duration is BENDING_TIMES t_b / (1 + (eps / BENDING_STRAIN)^BENDING_POWER);
+- the flow's own time 1/gdot: a sheared cell takes SHEAR_TURNS / gdot to orient and settle into
+  tank-treading, a four-roll cell FOURROLL_TURNS / gdot;
+- and the criteria: the loading is steady after ~LOADING_TIMES tau_L, the relaxation has decayed
+  below protocol.relax_threshold after ln(1 / relax_threshold) tau.
+
+Each phase lasts the longest of those that apply, within its time limit. The constants were
+fitted (least squares in log T) to the 69 measured points of the committed study
+(docs/results/results.csv: 3 loads, mu_m = 0 to 3.18e-7 N s/m, kS = 5.3e-6 to 1.6e-4 N/m, fixed
+a from 5 to 60); 67 of them are within a factor 1.5 (benchmarks/cost_model.py prints the
+comparison).
+
+The steps follow from the phase durations and the time acceleration: at a fixed a, T / (a dt1)
+with dt1 the step at a = 1; at an adaptive a, the controller (rbcflow.driver.acceleration) is
+replayed on the model's D(t): each phase starts at the static choice, and a then follows the
+time scale tau e^(t / tau) of a single-exponential response, capped by the flow's 1/gdot while
+it is on, grown at most one grid step per sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from rbcflow.config import RunConfig
+from rbcflow.driver.acceleration import MEASURE_SAMPLES
+from rbcflow.solver.acceleration import AccelerationLimits, grid_above
+from rbcflow.solver.checks import response_time
+
+# Fitted to docs/results/results.csv (see the module docstring and benchmarks/cost_model.py).
+C_FLUID = 4.88
+C_MEMBRANE = 1.04
+LOADING_TIMES = 8.1
+BENDING_TIMES = 0.80
+BENDING_STRAIN = 0.049
+BENDING_POWER = 0.38
+SHEAR_TURNS = 2.43
+FOURROLL_TURNS = 0.31
+FOURROLL_LOADING_RATE = 0.30
+
+
+@dataclass(frozen=True)
+class PhaseDurations:
+    """The model's time scales and phase durations of one run (s)."""
+
+    tau_s: float  # viscoelastic response (t_R)
+    tau_load_s: float  # the loading's response (t_L)
+    bending_s: float  # how long the bending mode shows in D
+    flow_s: float  # the flow's settling time (0 for stretching)
+    loading_s: float
+    relaxation_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def phase_durations(cfg: RunConfig, sigma_Pa: float) -> PhaseDurations:
+    """The model's durations of the loading and the relaxation (physical seconds)."""
+    cell, p = cfg.cell, cfg.protocol
+    t_cell = response_time(cfg)
+    # response_time is (mu_out r + mu_m) / G: recover G from it, the law's own modulus
+    G = (cfg.fluid.mu_out * cell.radius + cell.mu_m) / t_cell
+    tau = (C_FLUID * cfg.fluid.mu_out * cell.radius + C_MEMBRANE * cell.mu_m) / G
+    gdot = cfg.load.strength if cfg.setup in ("shear", "fourroll") else 0.0
+    tau_load = tau
+    flow = 0.0
+    if cfg.setup == "shear" and gdot > 0:
+        flow = SHEAR_TURNS / gdot
+    elif cfg.setup == "fourroll" and gdot > 0:
+        tau_load = 1.0 / (1.0 / tau + FOURROLL_LOADING_RATE * gdot)
+        flow = FOURROLL_TURNS / gdot
+    eps = abs(sigma_Pa) * cell.radius / G
+    t_b = cfg.fluid.mu_out * cell.radius**3 / cell.kB if cell.kB > 0 else 0.0
+    bending = BENDING_TIMES * t_b / (1.0 + (eps / BENDING_STRAIN) ** BENDING_POWER)
+    decay_times = math.log(1.0 / p.relax_threshold) if 0 < p.relax_threshold < 1 else 5.0
+    loading = min(p.max_load_time, max(LOADING_TIMES * tau_load, bending, flow))
+    relaxation = min(p.max_relax_time, max(decay_times * tau, bending))
+    return PhaseDurations(tau, tau_load, bending, flow, loading, relaxation)
+
+
+def _blocks(seconds: float, block_s: float, min_blocks: int) -> int:
+    return max(min_blocks, math.ceil(seconds / block_s - 1e-9))
+
+
+def steps_fixed(seconds: float, block_s: float, sample_steps: int, min_blocks: int) -> int:
+    """Steps of a phase at a fixed a: whole blocks of sample_steps."""
+    return _blocks(seconds, block_s, min_blocks) * sample_steps
+
+
+def steps_adaptive(
+    seconds: float,
+    tau_s: float,
+    flow_on: bool,
+    limits: AccelerationLimits,
+    block_s: float,
+    min_blocks: int,
+) -> tuple[int, float, float]:
+    """(steps, smallest a, largest a) of a phase at an adaptive a, the controller replayed on a
+    single-exponential response of time tau (see the module docstring)."""
+    dt1 = limits.units1.time_unit
+    n = _blocks(seconds, block_s, min_blocks)
+    a = limits.choose(limits.static_time_scale(flow_on))
+    steps, lo, hi = 0, a, a
+    for k in range(n):
+        steps += math.ceil(block_s / (a * dt1) - 1e-9)
+        t = (k + 1) * block_s
+        if k + 1 < MEASURE_SAMPLES:
+            continue
+        t_min = tau_s * math.exp(min(t / tau_s, 50.0))
+        if flow_on:
+            t_min = min(t_min, limits.t_flow_s)
+        target = limits.choose(t_min)
+        a = target if target <= a else min(target, max(grid_above(a), limits.lo))
+        lo, hi = min(lo, a), max(hi, a)
+    return steps, lo, hi
