@@ -409,6 +409,33 @@ def test_signal_checkpoint_and_resume_is_bit_identical(
     _assert_same_as_baseline(out, baseline)
 
 
+def test_adaptive_acceleration_resumes_bit_identical(tmp_path: Path) -> None:
+    """A run at an adaptive a (numerics.time_acceleration = "auto") stopped by SIGINT between two
+    changes of a, in its loading, and resumed: the checkpoint carries a, the clock and the
+    controller's samples, so the resumed run makes the same choices at the same steps and ends
+    with the same bits as the uninterrupted one."""
+    auto = [*TINY, "--set", 'numerics.time_acceleration="auto"']
+    ref = tmp_path / "ref"
+    res = rbcflow_run("run", "--no-progress", "--out", str(ref), *auto)
+    assert res.returncode == 0, res.stderr
+    rows = TimeSeries.load(ref / "timeseries.csv")
+    a, steps, phase = rows.column("time_acceleration"), rows.column("step"), rows.column("phase")
+    changes = [i for i in range(1, len(a)) if a[i] != a[i - 1] and phase[i] == "loading"]
+    assert len(changes) >= 2, a  # a grows during the loading
+    # stop after the first change of a and before the second
+    stop = int(steps[changes[0]]) + 1
+    assert stop < steps[changes[1]]
+    out = tmp_path / "run"
+    proc = start_run("run", "--no-progress", "--out", str(out), *auto, hook=f"step>={stop}:SIGINT")
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 128 + signal.SIGINT, stderr
+    assert stop <= hook_step(stderr) < steps[changes[1]]
+    res = rbcflow_run("run", "--no-progress", "--resume", str(out))
+    assert res.returncode == 0, res.stderr
+    _assert_same_as_baseline(out, ref)
+    print(f"a {min(a):g} to {max(a):g}, {len(changes)} changes in the loading, stopped at {stop}")
+
+
 def test_stop_inside_a_block_and_resume_is_bit_identical(
     baseline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -286,6 +286,30 @@ def test_sweep_runs_retries_a_failing_point_and_resumes_without_rewriting(tmp_pa
     assert r4.returncode == 2 and "holds a different sweep" in r4.stderr
 
 
+def test_an_adaptive_point_shows_the_acceleration_it_ran_at(tmp_path):
+    """A point at numerics.time_acceleration = "auto" has no fixed a: the table leaves the
+    setting empty and shows the smallest and largest a the run stepped at, and how often a
+    changed; a fixed point shows its a three times and no change."""
+    f = _sweep_file(tmp_path, '[[points]]\nname = "fixed"\n[[points]]\nname = "adaptive"\n'
+                    '"numerics.time_acceleration" = "auto"\n')  # fmt: skip
+    out = tmp_path / "out"
+    dry = _cli("sweep", os.fspath(f), "--dry-run")
+    assert dry.returncode == 0, dry.stderr
+    r = _cli("sweep", os.fspath(f), "--out", os.fspath(out), "--workers", "1")
+    assert r.returncode == 0, r.stdout + r.stderr
+    t = _table(out)
+    assert (t["status"] == "done").all()
+    fixed, auto = t.loc["fixed"], t.loc["adaptive"]
+    assert fixed["time_acceleration"] == fixed["acceleration_min"] == fixed["acceleration_max"] == 6
+    assert fixed["acceleration_changes"] == 0
+    assert pd.isna(auto["time_acceleration"])
+    assert 1 <= auto["acceleration_min"] <= auto["acceleration_max"]
+    assert auto["acceleration_changes"] >= (auto["acceleration_max"] > auto["acceleration_min"])
+    s = json.loads((out / "points" / "adaptive" / "summary.json").read_text())
+    assert s["config"]["numerics"]["time_acceleration"] == "auto"
+    assert s["estimate"]["time_acceleration"].startswith("auto in [")
+
+
 def _wait(cond, timeout: float = 300.0) -> None:
     """Wait until ``cond()``; the timeout only guards against a hang."""
     t0 = time.monotonic()

@@ -97,6 +97,15 @@ FIELDS: tuple[Field, ...] = (
         "times the centring moved the cell back (load.centring)",
     ),
     Field("volume_change.max", "volume_change", "float64", "", "largest |V / V(0) - 1|"),
+    Field("time_acceleration.min", "acceleration_min", "float64", "", "smallest a of the run"),
+    Field("time_acceleration.max", "acceleration_max", "float64", "", "largest a of the run"),
+    Field(
+        "time_acceleration.changes",
+        "acceleration_changes",
+        "Int64",
+        "",
+        "times an adaptive a changed (numerics.time_acceleration)",
+    ),
     Field("steps", "steps", "Int64", "", "lattice steps of the run"),
     Field("wall_time_s", "wall_time_s", "float64", "s", "wall time of all its sessions"),
     Field("threads", "threads", "Int64", "", "OpenMP threads"),
@@ -187,6 +196,12 @@ def l2_problems(fit: FitResult, window_s: float) -> str:
     return "; ".join(problems)
 
 
+def acceleration_used(samples: list[dict[str, Any]], changes: int) -> dict[str, Any]:
+    """The time acceleration the run stepped at: smallest, largest, and how often it changed."""
+    a = [float(r["time_acceleration"]) for r in samples if r.get("time_acceleration") is not None]
+    return {"min": min(a) if a else None, "max": max(a) if a else None, "changes": int(changes)}
+
+
 def build_summary(
     cfg: RunConfig,
     sim: Any,
@@ -225,6 +240,7 @@ def build_summary(
         },
         **drift_and_volume(st.samples, sim.reference_point_um()),
         "centring": {"on": bool(sim.centring), **st.centring},
+        "time_acceleration": acceleration_used(st.samples, st.acceleration_changes),
         "steps": sim.steps,
         "wall_time_s": wall_s,
         "threads": threads,

@@ -64,7 +64,8 @@ _ORDER = (
     "loading_converged", "loading_reason", "loading_duration_s", "relaxation_converged",
     "relaxation_reason", "relaxation_duration_s", "shear_oscillation", "centroid_offset_um",
     "centring_corrections", "volume_change", "radius_lattice",
-    "mesh_frequency", "time_acceleration", "viscosity_ratio", "skalak_form", "steps",
+    "mesh_frequency", "time_acceleration", "acceleration_min", "acceleration_max",
+    "acceleration_changes", "viscosity_ratio", "skalak_form", "steps",
     "wall_time_s", "threads", "host", "attempts", "failures", "error", "path",
 )  # fmt: skip
 COLUMNS: tuple[tuple[str, str], ...] = tuple(
@@ -92,7 +93,8 @@ def point_row(
         "kS": cfg["cell"]["kS"],
         "radius_lattice": cfg["numerics"]["radius_lattice"],
         "mesh_frequency": cfg["numerics"]["mesh_frequency"],
-        "time_acceleration": cfg["numerics"]["time_acceleration"],
+        # the setting where it is a number; an adaptive a shows in acceleration_min / _max
+        "time_acceleration": _fixed_acceleration(cfg["numerics"]["time_acceleration"]),
         "viscosity_ratio": cfg["fluid"]["viscosity_ratio"],
         "skalak_form": cfg["cell"]["skalak_form"],
         "wall_time_s": entry.get("wall_time_s"),
@@ -109,6 +111,10 @@ def point_row(
         row.update(table_values(s))
     row["quality"], row["quality_reason"] = row_quality(row)
     return row
+
+
+def _fixed_acceleration(value: Any) -> float | None:
+    return float(value) if isinstance(value, (int, float)) else None
 
 
 def row_quality(row: Mapping[str, Any]) -> tuple[str | None, str | None]:
