@@ -103,7 +103,7 @@ def table(out: Path) -> None:
         if name not in done or not name.endswith("-auto"):
             continue
         stem = name[: -len("-auto")]
-        refs = [n for n in done if n.startswith(stem + "-a")]
+        refs = [n for n in done if n.startswith(stem + "-a") and n != name]
         refs.sort(key=lambda n: float(n.rsplit("-a", 1)[1]))
         auto = _series(out / name)
         for n in [*refs, name]:

@@ -99,6 +99,20 @@ def test_auto_starts_where_the_fixed_bound_is_and_caps_at_the_stiffness() -> Non
     assert derive(ranged).acceleration.choose(10.0) == 30
 
 
+def test_with_membrane_viscosity_the_switch_starts_from_the_fluid_only_time() -> None:
+    """mu_m > 0: a fixed a is checked with t_cell = (mu_out r + mu_m) / G (30.9 ms), but right
+    after a switch the SLS spring k' answers on the fluid-only time mu_out r / G (0.885 ms): the
+    adaptive a starts there, at the mu_m = 0 value, not at the stiffness cap."""
+    base = ["load.strength=10", 'numerics.time_acceleration="auto"']
+    lim = derive(load_config(EXAMPLES / "shear.toml", base)).acceleration
+    lim0 = derive(load_config(EXAMPLES / "shear.toml", ["cell.mu_m=0", *base])).acceleration
+    assert lim.t_fast_s == pytest.approx(lim0.t_cell_s, rel=1e-12) == lim0.t_fast_s
+    assert lim.t_cell_s == pytest.approx(lim.t_fast_s * (1 + 1.59e-7 / (1.2e-3 * 3.91e-6)))
+    assert lim.switch_time_scale(True) == lim.t_fast_s == lim.switch_time_scale(False)
+    assert lim.start == lim0.start == 5.0
+    assert lim.choose(lim.static_time_scale(True)) == 120  # the stiffness cap (133 at R = 8)
+
+
 def _moments(f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Density, momentum and the second moment Pi_ab of populations (19, ...)."""
     c = C.astype(float)

@@ -92,9 +92,12 @@ def print_plan(sweep, workers: int, args: argparse.Namespace) -> None:
         f"phase runs to its max time); {where}"
     )
     if not (args.scheduler or sweep.cluster):
+        here = max(1, min(workers, used // args.threads_per_run))
         print(
-            f"estimated wall time here: {est / used:.3g} h (at most {mx / used:.3g} h); "
-            f"on a 64-core node: {est / 64:.3g} h"
+            f"estimated wall time here: {sweep.wall_hours(here, args.threads_per_run):.3g} h "
+            f"(at most {sweep.wall_hours(here, args.threads_per_run, expected=False):.3g} h); "
+            f"on a 64-core node, 64 x 1 thread: {sweep.wall_hours(64):.3g} h (its longest "
+            f"point: {max((p.est_core_s for p in sweep.points), default=0) / 3600:.3g} h)"
         )
 
 

@@ -14,8 +14,9 @@ t_min (rbcflow.solver.acceleration.AccelerationLimits.choose) is then taken at o
 smaller than the present a, and approached one grid step (20-25 %) per sample where it is
 larger, so that a fast change that the slope has not yet seen has a few samples to show
 itself. Right after a switch (t = 0, the release) nothing has been measured: a starts from the
-value of the static time scale (t_cell, or 1/gdot where shorter), the one a fixed a would be
-checked with, and stays there until the phase has MEASURE_SAMPLES samples.
+value of the cell's fastest response, the fluid-only time mu_out r / G (or 1/gdot where
+shorter; AccelerationLimits.switch_time_scale), and stays there until the phase has
+MEASURE_SAMPLES samples.
 
 The choice depends only on the samples, so a resumed run (whose samples come back from the
 checkpoint) makes the same choices at the same steps.
@@ -46,7 +47,7 @@ class AccelerationControl:
 
     def at_switch(self, load_on: bool) -> float:
         lim = self.limits
-        return lim.choose(lim.static_time_scale(load_on))
+        return lim.choose(lim.switch_time_scale(load_on))
 
     def time_scale(
         self, t: np.ndarray, d: np.ndarray, phi: np.ndarray, d_rest: float, load_on: bool

@@ -233,12 +233,11 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
         lim = acceleration_limits(cfg, u, box, load, x_rest, tri)
         u = u.with_acceleration(lim.start)
         sample_steps = u.steps(p.sample_interval)
-        # the longest a phase can take: its time limit at the smallest a the range allows
-        u_lo = u.with_acceleration(lim.lo)
-        per_block_lo = u_lo.steps(p.sample_interval)
+        # every phase running to its time limit, a chosen as the controller would on the way
         steps_max = (
-            _blocks(p.max_load_time, block_s) + _blocks(p.max_relax_time, block_s)
-        ) * per_block_lo
+            steps_adaptive(p.max_load_time, dur.tau_load_s, True, lim, block_s, least)[0]
+            + steps_adaptive(p.max_relax_time, dur.tau_s, False, lim, block_s, least)[0]
+        )
         n_l, lo_l, hi_l = steps_adaptive(dur.loading_s, dur.tau_load_s, True, lim, block_s, least)
         n_r, lo_r, hi_r = steps_adaptive(dur.relaxation_s, dur.tau_s, False, lim, block_s, least)
         steps_expected = min(steps_max, n_l + n_r)

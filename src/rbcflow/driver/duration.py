@@ -24,7 +24,7 @@ comparison).
 
 The steps follow from the phase durations and the time acceleration: at a fixed a, T / (a dt1)
 with dt1 the step at a = 1; at an adaptive a, the controller (rbcflow.driver.acceleration) is
-replayed on the model's D(t): each phase starts at the static choice, and a then follows the
+replayed on the model's D(t): each phase starts at the switch choice, and a then follows the
 time scale tau e^(t / tau) of a single-exponential response, capped by the flow's 1/gdot while
 it is on, grown at most one grid step per sample.
 """
@@ -112,7 +112,7 @@ def steps_adaptive(
     single-exponential response of time tau (see the module docstring)."""
     dt1 = limits.units1.time_unit
     n = _blocks(seconds, block_s, min_blocks)
-    a = limits.choose(limits.static_time_scale(flow_on))
+    a = limits.choose(limits.switch_time_scale(flow_on))
     steps, lo, hi = 0, a, a
     for k in range(n):
         steps += math.ceil(block_s / (a * dt1) - 1e-9)

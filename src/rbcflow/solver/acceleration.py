@@ -71,6 +71,7 @@ class AccelerationLimits:
     stiffness_bound: float
     mach1: float  # lattice Mach number of the load's fastest velocity at a = 1
     t_cell_s: float  # the cell's response time (rbcflow.solver.checks.response_time)
+    t_fast_s: float  # its fluid-only part mu_out r / G: the first response to a switch
     t_flow_s: float  # the flow's own time 1/gdot (inf for stretching)
 
     @property
@@ -106,10 +107,17 @@ class AccelerationLimits:
         flow is on."""
         return min(self.t_cell_s, self.t_flow_s) if load_on else self.t_cell_s
 
+    def switch_time_scale(self, load_on: bool) -> float:
+        """The time scale an adaptive a assumes right after a switch, before it has measured
+        one: the fluid-only response mu_out r / G (or 1/gdot where shorter and the flow is on).
+        A membrane with viscosity answers a sudden load first with its instantaneous springs
+        on this time (the SLS branch k' in series with mu_m), and only then slowly on t_cell."""
+        return min(self.t_fast_s, self.t_flow_s) if load_on else self.t_fast_s
+
     @property
     def start(self) -> float:
-        """The a of t = 0, chosen with the static time scale of the loading."""
-        return self.choose(self.static_time_scale(True))
+        """The a of t = 0, chosen with the switch time scale of the loading."""
+        return self.choose(self.switch_time_scale(True))
 
     def describe(self) -> str:
         return (

@@ -166,6 +166,10 @@ def acceleration_limits(
         stiffness_bound=MAX_MEMBRANE_STIFFNESS[cfg.numerics.ibm_kernel],
         mach1=abs(u1.velocity(v)) / math.sqrt(1.0 / 3.0),
         t_cell_s=response_time(cfg),
+        t_fast_s=response_time(cfg)
+        * cfg.fluid.mu_out
+        * cfg.cell.radius
+        / (cfg.fluid.mu_out * cfg.cell.radius + cfg.cell.mu_m),
         t_flow_s=1.0 / rate if rate > 0 else math.inf,
     )
 

@@ -125,6 +125,17 @@ class Sweep:
     def max_core_hours(self) -> float:
         return sum(p.max_core_s for p in self.points) / 3600.0
 
+    def wall_hours(self, workers: int, threads: int = 1, expected: bool = True) -> float:
+        """The estimated wall time of the sweep on ``workers`` runs at a time of ``threads``
+        each: the points taken in their order by the first free worker, each lasting its
+        core-seconds over its threads (ideal scaling: an estimate from below for threads > 1).
+        The longest point bounds it however many workers there are."""
+        free = [0.0] * max(1, workers)
+        for p in self.points:
+            i = min(range(len(free)), key=free.__getitem__)
+            free[i] += (p.est_core_s if expected else p.max_core_s) / max(1, threads)
+        return max(free) / 3600.0
+
 
 # --------------------------------------------------------------------------------------------
 # Reading
