@@ -233,13 +233,16 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
         lim = acceleration_limits(cfg, u, box, load, x_rest, tri)
         u = u.with_acceleration(lim.start)
         sample_steps = u.steps(p.sample_interval)
+        slow_r = dur.relaxation_time_constant_s
         # every phase running to its time limit, a chosen as the controller would on the way
         steps_max = (
             steps_adaptive(p.max_load_time, dur.tau_load_s, True, lim, block_s, least)[0]
-            + steps_adaptive(p.max_relax_time, dur.tau_s, False, lim, block_s, least)[0]
+            + steps_adaptive(p.max_relax_time, dur.tau_s, False, lim, block_s, least, slow_r)[0]
         )
         n_l, lo_l, hi_l = steps_adaptive(dur.loading_s, dur.tau_load_s, True, lim, block_s, least)
-        n_r, lo_r, hi_r = steps_adaptive(dur.relaxation_s, dur.tau_s, False, lim, block_s, least)
+        n_r, lo_r, hi_r = steps_adaptive(
+            dur.relaxation_s, dur.tau_s, False, lim, block_s, least, slow_r
+        )
         steps_expected = min(steps_max, n_l + n_r)
         span = (min(lo_l, lo_r), max(hi_l, hi_r))
         acc_text = f"auto in [{lim.lo:g}, {lim.hi:g}]"

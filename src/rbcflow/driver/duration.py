@@ -9,8 +9,9 @@ the model (docs/study.md, "What a point costs"):
   times higher viscosity and the flow around the cell). In the four-roll mill the loading is
   driven faster, 1 / tau_L = 1 / tau + FOURROLL_LOADING_RATE gdot (the fitted t_L shrinks so);
 - the bending mode t_b = mu_out r^3 / kB (0.36 s for the paper's cell): the slow settling of the
-  shape after the fast response. It shows in D only at small strain eps = sigma r / G, so its
-  duration is BENDING_TIMES t_b / (1 + (eps / BENDING_STRAIN)^BENDING_POWER);
+  shape after the fast response. It shows in D only at small strain eps = k sigma r / G (k per
+  load, STRAIN_PER_SIGMA), for BENDING_LOADING or BENDING_RELAXATION t_b / (1 + (eps /
+  BENDING_STRAIN)^BENDING_POWER);
 - the flow's own time 1/gdot: a sheared cell takes SHEAR_TURNS / gdot to orient and settle into
   tank-treading, a four-roll cell FOURROLL_TURNS / gdot;
 - and the criteria: the loading is steady after ~LOADING_TIMES tau_L, the relaxation has decayed
@@ -19,14 +20,16 @@ the model (docs/study.md, "What a point costs"):
 Each phase lasts the longest of those that apply, within its time limit. The constants were
 fitted (least squares in log T) to the 69 measured points of the committed study
 (docs/results/results.csv: 3 loads, mu_m = 0 to 3.18e-7 N s/m, kS = 5.3e-6 to 1.6e-4 N/m, fixed
-a from 5 to 60); 67 of them are within a factor 1.5 (benchmarks/cost_model.py prints the
-comparison).
+a from 5 to 60; the total of both phases) and to the phases of 35 adaptive and fixed-a runs at
+R = 5 and 8 (benchmarks/adaptive_acceleration.py, the mu_m = 0 points of
+examples/paper-quick.toml); benchmarks/cost_model.py prints the comparison of the steps.
 
 The steps follow from the phase durations and the time acceleration: at a fixed a, T / (a dt1)
 with dt1 the step at a = 1; at an adaptive a, the controller (rbcflow.driver.acceleration) is
 replayed on the model's D(t): each phase starts at the switch choice, and a then follows the
-time scale tau e^(t / tau) of a single-exponential response, capped by the flow's 1/gdot while
-it is on, grown at most one grid step per sample.
+time scale tau e^(t / tau) of a single-exponential approach, capped by the flow's 1/gdot while
+it is on and, in the relaxation, by the time constant of its slowest mode (a decay measured
+against its own size shows its time constant), grown at most one grid step per sample.
 """
 
 from __future__ import annotations
@@ -40,16 +43,21 @@ from rbcflow.driver.acceleration import MEASURE_SAMPLES
 from rbcflow.solver.acceleration import AccelerationLimits, grid_above
 from rbcflow.solver.checks import response_time
 
-# Fitted to docs/results/results.csv (see the module docstring and benchmarks/cost_model.py).
+# Fitted to the measured runs (see the module docstring and benchmarks/cost_model.py).
 C_FLUID = 4.88
 C_MEMBRANE = 1.04
-LOADING_TIMES = 8.1
-BENDING_TIMES = 0.80
-BENDING_STRAIN = 0.049
-BENDING_POWER = 0.38
-SHEAR_TURNS = 2.43
-FOURROLL_TURNS = 0.31
-FOURROLL_LOADING_RATE = 0.30
+LOADING_TIMES = 6.95
+BENDING_LOADING = 0.472
+BENDING_RELAXATION = 0.790
+BENDING_STRAIN = 0.472
+BENDING_POWER = 0.822
+# sigma r / G of each load in units of the stretching's: the paper's sigma is the force over the
+# pulled patch for stretching, mu_out gdot or 2 mu_out gdot in the flows, which strain the whole
+# cell at a far smaller stress
+STRAIN_PER_SIGMA = {"stretch": 1.0, "shear": 6.70, "fourroll": 35.2}
+SHEAR_TURNS = 2.08
+FOURROLL_TURNS = 0.313
+FOURROLL_LOADING_RATE = 0.289
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,13 @@ class PhaseDurations:
     flow_s: float  # the flow's settling time (0 for stretching)
     loading_s: float
     relaxation_s: float
+    decay_times: float  # ln(1 / relax_threshold): the relaxation's length in its time constants
+
+    @property
+    def relaxation_time_constant_s(self) -> float:
+        """The time constant of the relaxation's slowest mode that shows: its length over the
+        number of time constants the threshold takes."""
+        return self.relaxation_s / self.decay_times
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -82,13 +97,14 @@ def phase_durations(cfg: RunConfig, sigma_Pa: float) -> PhaseDurations:
     elif cfg.setup == "fourroll" and gdot > 0:
         tau_load = 1.0 / (1.0 / tau + FOURROLL_LOADING_RATE * gdot)
         flow = FOURROLL_TURNS / gdot
-    eps = abs(sigma_Pa) * cell.radius / G
+    eps = STRAIN_PER_SIGMA[cfg.setup] * abs(sigma_Pa) * cell.radius / G
     t_b = cfg.fluid.mu_out * cell.radius**3 / cell.kB if cell.kB > 0 else 0.0
-    bending = BENDING_TIMES * t_b / (1.0 + (eps / BENDING_STRAIN) ** BENDING_POWER)
+    shows = t_b / (1.0 + (eps / BENDING_STRAIN) ** BENDING_POWER)
     decay_times = math.log(1.0 / p.relax_threshold) if 0 < p.relax_threshold < 1 else 5.0
-    loading = min(p.max_load_time, max(LOADING_TIMES * tau_load, bending, flow))
-    relaxation = min(p.max_relax_time, max(decay_times * tau, bending))
-    return PhaseDurations(tau, tau_load, bending, flow, loading, relaxation)
+    loading = min(p.max_load_time, max(LOADING_TIMES * tau_load, BENDING_LOADING * shows, flow))
+    relaxation = min(p.max_relax_time, max(decay_times * tau, BENDING_RELAXATION * shows))
+    bending = BENDING_RELAXATION * shows
+    return PhaseDurations(tau, tau_load, bending, flow, loading, relaxation, decay_times)
 
 
 def _blocks(seconds: float, block_s: float, min_blocks: int) -> int:
@@ -107,9 +123,11 @@ def steps_adaptive(
     limits: AccelerationLimits,
     block_s: float,
     min_blocks: int,
+    t_slow_s: float = math.inf,
 ) -> tuple[int, float, float]:
     """(steps, smallest a, largest a) of a phase at an adaptive a, the controller replayed on a
-    single-exponential response of time tau (see the module docstring)."""
+    response of time tau whose time scale then grows, up to t_slow (a decay seen from its own
+    size keeps its time constant: the relaxation's slowest mode; see the module docstring)."""
     dt1 = limits.units1.time_unit
     n = _blocks(seconds, block_s, min_blocks)
     a = limits.choose(limits.switch_time_scale(flow_on))
@@ -119,7 +137,7 @@ def steps_adaptive(
         t = (k + 1) * block_s
         if k + 1 < MEASURE_SAMPLES:
             continue
-        t_min = tau_s * math.exp(min(t / tau_s, 50.0))
+        t_min = min(tau_s * math.exp(min(t / tau_s, 50.0)), max(tau_s, t_slow_s))
         if flow_on:
             t_min = min(t_min, limits.t_flow_s)
         target = limits.choose(t_min)
