@@ -27,9 +27,10 @@ examples/paper-quick.toml); benchmarks/cost_model.py prints the comparison of th
 The steps follow from the phase durations and the time acceleration: at a fixed a, T / (a dt1)
 with dt1 the step at a = 1; at an adaptive a, the controller (rbcflow.driver.acceleration) is
 replayed on the model's D(t): each phase starts at the switch choice, and a then follows the
-time scale tau e^(t / tau) of a single-exponential approach, capped by the flow's 1/gdot while
-it is on and, in the relaxation, by the time constant of its slowest mode (a decay measured
-against its own size shows its time constant), grown at most one grid step per sample.
+time scale D / (dD/dt) of a single-exponential response: tau (e^(t/tau) - 1) for the approach
+of the loading (t itself at first), capped by the flow's 1/gdot while it is on; tau in the
+relaxation (a decay measured against its own size shows its time constant), growing towards
+the time constant of its slowest mode; a grows at most one grid step per sample.
 """
 
 from __future__ import annotations
@@ -126,8 +127,9 @@ def steps_adaptive(
     t_slow_s: float = math.inf,
 ) -> tuple[int, float, float]:
     """(steps, smallest a, largest a) of a phase at an adaptive a, the controller replayed on a
-    response of time tau whose time scale then grows, up to t_slow (a decay seen from its own
-    size keeps its time constant: the relaxation's slowest mode; see the module docstring)."""
+    response of time tau: the loading's approach (flow_on, whether or not the load is a flow) or
+    the relaxation's decay, whose time scale grows up to t_slow, the time constant of its
+    slowest mode (see the module docstring)."""
     dt1 = limits.units1.time_unit
     n = _blocks(seconds, block_s, min_blocks)
     a = limits.choose(limits.switch_time_scale(flow_on))
@@ -137,7 +139,13 @@ def steps_adaptive(
         t = (k + 1) * block_s
         if k + 1 < MEASURE_SAMPLES:
             continue
-        t_min = min(tau_s * math.exp(min(t / tau_s, 50.0)), max(tau_s, t_slow_s))
+        grown = math.expm1(min(t / tau_s, 50.0))
+        if (
+            flow_on
+        ):  # an approach from rest, D = D_ss (1 - e^(-t/tau)): D / D' = tau (e^(t/tau) - 1)
+            t_min = tau_s * grown
+        else:  # a decay, D = D_av e^(-t/tau): tau, until a slower mode takes over
+            t_min = min(tau_s * (1.0 + grown), max(tau_s, t_slow_s))
         if flow_on:
             t_min = min(t_min, limits.t_flow_s)
         target = limits.choose(t_min)
