@@ -31,17 +31,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rbcflow.config import RunConfig
-from rbcflow.driver.duration import phase_durations, steps_adaptive, steps_fixed
-from rbcflow.driver.protocol import MIN_SAMPLES
+from rbcflow.driver.duration import estimate_steps
 from rbcflow.errors import ConfigError
 from rbcflow.formatting import duration, mebibytes
-from rbcflow.solver.checks import acceleration_limits, response_time
+from rbcflow.solver.checks import response_time
 from rbcflow.solver.loads import make_load
 from rbcflow.solver.loads.base import Box, Load
-from rbcflow.solver.shapes import rbc_mesh
 from rbcflow.solver.units import LatticeUnits
 
 MIB = 2**20
@@ -220,45 +216,7 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
     mem["total"] = (sum(parts.values()) + extra) / MIB
     machine, source = machine_memory()
 
-    p = cfg.protocol
-    block_s = p.sample_interval  # a block is sample_steps whole steps: ~ one sample interval
-    t_cell = response_time(cfg)
-    mesh = rbc_mesh(f, cfg.cell.radius, (cfg.cell.C0, cfg.cell.C1, cfg.cell.C2))
-    tri = np.ascontiguousarray(mesh.triangles, dtype=np.int32)
-    x_rest = load.orient(np.asarray(mesh.points, dtype=np.float64))
-    dur = phase_durations(cfg, float(load.sigma(x_rest, tri)))
-    # no phase ends before MIN_SAMPLES samples (the first is its t = 0 sample)
-    least = MIN_SAMPLES - 1
-    if num.adaptive_acceleration:
-        lim = acceleration_limits(cfg, u, box, load, x_rest, tri)
-        u = u.with_acceleration(lim.start)
-        sample_steps = u.steps(p.sample_interval)
-        slow_r = dur.relaxation_time_constant_s
-        # every phase running to its time limit, a chosen as the controller would on the way
-        steps_max = (
-            steps_adaptive(p.max_load_time, dur.tau_load_s, True, lim, block_s, least)[0]
-            + steps_adaptive(p.max_relax_time, dur.tau_s, False, lim, block_s, least, slow_r)[0]
-        )
-        n_l, lo_l, hi_l = steps_adaptive(dur.loading_s, dur.tau_load_s, True, lim, block_s, least)
-        n_r, lo_r, hi_r = steps_adaptive(
-            dur.relaxation_s, dur.tau_s, False, lim, block_s, least, slow_r
-        )
-        steps_expected = min(steps_max, n_l + n_r)
-        span = (min(lo_l, lo_r), max(hi_l, hi_r))
-        acc_text = f"auto in [{lim.lo:g}, {lim.hi:g}]"
-    else:
-        sample_steps = u.steps(p.sample_interval)
-        block = sample_steps * u.time_unit
-        steps_max = (_blocks(p.max_load_time, block) + _blocks(p.max_relax_time, block)) * (
-            sample_steps
-        )
-        steps_expected = min(
-            steps_max,
-            steps_fixed(dur.loading_s, block, sample_steps, least)
-            + steps_fixed(dur.relaxation_s, block, sample_steps, least),
-        )
-        span = (u.time_acceleration, u.time_acceleration)
-        acc_text = f"{u.time_acceleration:g}"
+    steps = estimate_steps(cfg, u, box, load)
     return RunEstimate(
         shape=(nx, ny, nz),
         nodes=n,
@@ -267,19 +225,15 @@ def estimate_run(cfg: RunConfig) -> RunEstimate:
         memory_mib=mem,
         machine_memory_mib=machine / MIB,
         machine_memory_source=source,
-        dt_s=u.time_unit,
-        sample_steps=sample_steps,
-        t_cell_s=t_cell,
-        steps_expected=steps_expected,
-        steps_max=steps_max,
-        durations=dur.to_dict(),
-        time_acceleration=acc_text,
-        acceleration_span=span,
+        dt_s=steps.dt_s,
+        sample_steps=steps.sample_steps,
+        t_cell_s=response_time(cfg),
+        steps_expected=steps.expected,
+        steps_max=steps.max,
+        durations=steps.durations.to_dict(),
+        time_acceleration=steps.time_acceleration,
+        acceleration_span=steps.acceleration_span,
     )
-
-
-def _blocks(seconds: float, block_s: float) -> int:
-    return max(1, math.ceil(seconds / block_s - 1e-9))
 
 
 def check_memory(est: RunEstimate, cfg: RunConfig) -> None:

@@ -39,10 +39,16 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
+import numpy as np
+
 from rbcflow.config import RunConfig
 from rbcflow.driver.acceleration import MEASURE_SAMPLES
+from rbcflow.driver.protocol import MIN_SAMPLES
 from rbcflow.solver.acceleration import AccelerationLimits, grid_above
-from rbcflow.solver.checks import response_time
+from rbcflow.solver.checks import acceleration_limits, response_time
+from rbcflow.solver.loads.base import Box, Load
+from rbcflow.solver.shapes import rbc_mesh
+from rbcflow.solver.units import LatticeUnits
 
 # Fitted to the measured runs (see the module docstring and benchmarks/cost_model.py).
 C_FLUID = 4.88
@@ -152,3 +158,62 @@ def steps_adaptive(
         a = target if target <= a else min(target, max(grid_above(a), limits.lo))
         lo, hi = min(lo, a), max(hi, a)
     return steps, lo, hi
+
+
+@dataclass(frozen=True)
+class StepEstimate:
+    """A run's expected and largest step counts, and the time step they are counted in."""
+
+    dt_s: float  # at the start, where a is adaptive
+    sample_steps: int
+    expected: int
+    max: int  # every phase running to its time limit
+    durations: PhaseDurations
+    time_acceleration: str  # "6", or "auto in [1, 1000]"
+    acceleration_span: tuple[float, float]  # the a the estimate expects
+
+
+def estimate_steps(cfg: RunConfig, u: LatticeUnits, box: Box, load: Load) -> StepEstimate:
+    """The steps of a run: the phase durations at its fixed a, or replayed through the
+    adaptive controller (``u`` the units at a = 1 where a is adaptive)."""
+    p = cfg.protocol
+    block_s = p.sample_interval  # a block is sample_steps whole steps: ~ one sample interval
+    mesh = rbc_mesh(
+        cfg.numerics.mesh_frequency, cfg.cell.radius, (cfg.cell.C0, cfg.cell.C1, cfg.cell.C2)
+    )
+    tri = np.ascontiguousarray(mesh.triangles, dtype=np.int32)
+    x_rest = load.orient(np.asarray(mesh.points, dtype=np.float64))
+    dur = phase_durations(cfg, float(load.sigma(x_rest, tri)))
+    # no phase ends before MIN_SAMPLES samples (the first is its t = 0 sample)
+    least = MIN_SAMPLES - 1
+    if cfg.numerics.adaptive_acceleration:
+        lim = acceleration_limits(cfg, u, box, load, x_rest, tri)
+        u = u.with_acceleration(lim.start)
+        sample_steps = u.steps(p.sample_interval)
+        slow_r = dur.relaxation_time_constant_s
+        # every phase running to its time limit, a chosen as the controller would on the way
+        steps_max = (
+            steps_adaptive(p.max_load_time, dur.tau_load_s, True, lim, block_s, least)[0]
+            + steps_adaptive(p.max_relax_time, dur.tau_s, False, lim, block_s, least, slow_r)[0]
+        )
+        n_l, lo_l, hi_l = steps_adaptive(dur.loading_s, dur.tau_load_s, True, lim, block_s, least)
+        n_r, lo_r, hi_r = steps_adaptive(
+            dur.relaxation_s, dur.tau_s, False, lim, block_s, least, slow_r
+        )
+        steps_expected = min(steps_max, n_l + n_r)
+        span = (min(lo_l, lo_r), max(hi_l, hi_r))
+        acc_text = f"auto in [{lim.lo:g}, {lim.hi:g}]"
+    else:
+        sample_steps = u.steps(p.sample_interval)
+        block = sample_steps * u.time_unit
+        steps_max = (_blocks(p.max_load_time, block, 1) + _blocks(p.max_relax_time, block, 1)) * (
+            sample_steps
+        )
+        steps_expected = min(
+            steps_max,
+            steps_fixed(dur.loading_s, block, sample_steps, least)
+            + steps_fixed(dur.relaxation_s, block, sample_steps, least),
+        )
+        span = (u.time_acceleration, u.time_acceleration)
+        acc_text = f"{u.time_acceleration:g}"
+    return StepEstimate(u.time_unit, sample_steps, steps_expected, steps_max, dur, acc_text, span)
