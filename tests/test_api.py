@@ -6,6 +6,8 @@ import importlib
 import inspect
 import types
 
+import pytest
+
 import rbcflow
 
 
@@ -22,9 +24,9 @@ def test_the_api_names_survive_every_submodule_import() -> None:
         importlib.import_module(name)
     assert type(rbcflow) is types.ModuleType
     assert sorted(rbcflow.__all__) == sorted(
-        ["RunResult", "__version__", "load_config", "report", "run", "sweep"]
+        ["RunResult", "__version__", "load_config", "plan", "report", "run", "sweep"]
     )
-    for name in ("run", "sweep", "report", "load_config"):
+    for name in ("run", "sweep", "report", "load_config", "plan"):
         assert inspect.isfunction(getattr(rbcflow, name)), name
     assert list(inspect.signature(rbcflow.sweep).parameters) == [
         "sweep_file", "out", "workers", "threads_per_run", "scheduler", "max_retries", "quiet"
@@ -32,3 +34,27 @@ def test_the_api_names_survive_every_submodule_import() -> None:
     assert list(inspect.signature(rbcflow.run).parameters) == [
         "config", "out", "threads", "progress", "set", "overrides"
     ]  # fmt: skip
+
+
+def test_plan_is_the_dry_run_as_a_table() -> None:
+    """rbcflow.plan gives, per point, what ``rbcflow sweep --dry-run`` prints, and its totals."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sweep = Path(__file__).resolve().parents[1] / "examples" / "paper-quick.toml"
+    table = rbcflow.plan(sweep, workers=2)
+    assert len(table) == 81 and table["point"].is_unique
+    assert set(table["time_acceleration"]) == {"auto"}
+    assert (table["est_steps"] <= table["max_steps"]).all()
+    assert table.attrs["est_core_h"] == pytest.approx(table["est_core_h"].sum(), rel=1e-12)
+    assert table.attrs["wall_h_64"] <= table.attrs["wall_h"] <= table.attrs["est_core_h"]
+    assert table.attrs["wall_h_64"] >= table["est_core_h"].max()
+    env = dict(os.environ, PYTHONPATH=os.fspath(Path(rbcflow.__file__).resolve().parents[1]))
+    dry = subprocess.run(
+        [sys.executable, "-m", "rbcflow", "sweep", os.fspath(sweep), "--dry-run", "--workers", "2"],
+        capture_output=True, text=True, env=env, timeout=240, check=True,
+    ).stdout  # fmt: skip
+    assert f"estimated {table.attrs['est_core_h']:.3g} core-hours" in dry
+    assert f"estimated wall time here: {table.attrs['wall_h']:.3g} h" in dry

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
     from rbcflow.config import RunConfig
 
-__all__ = ["RunResult", "__version__", "load_config", "report", "run", "sweep"]
+__all__ = ["RunResult", "__version__", "load_config", "plan", "report", "run", "sweep"]
 
 
 def _override_text(value: Any) -> str:
@@ -308,6 +308,69 @@ def sweep(
     spec = load_sweep(sweep_file)
     run_sweep(spec, out, opts)
     return read_table(out)
+
+
+def plan(
+    sweep_file: str | os.PathLike | Mapping[str, Any],
+    *,
+    workers: int | None = None,
+    threads_per_run: int = 1,
+) -> pd.DataFrame:
+    """Tell what a sweep will run and cost, as ``rbcflow sweep FILE --dry-run``; run nothing.
+
+    Parameters
+    ----------
+    sweep_file : str or os.PathLike or Mapping
+        A sweep TOML file or the same content as a mapping (as for `sweep`).
+    workers : int or None
+        Runs at once for the wall-time estimate (default: cores / threads_per_run).
+    threads_per_run : int
+        OpenMP threads of each run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per point: ``point``, ``setup``, ``load`` (N or 1/s), ``sigma_Pa`` (Pa),
+        ``mu_m`` (N s/m), ``time_acceleration`` (the setting: a number or "auto"),
+        ``est_steps``, ``max_steps`` and ``est_core_h``, ``max_core_h`` (the estimate of
+        docs/study.md, "What a point costs"; max: every phase to its time limit). ``attrs``
+        holds the totals: ``est_core_h``, ``max_core_h``, ``wall_h`` (on ``workers`` runs at
+        once) and ``wall_h_64`` (64 runs of 1 thread at once).
+
+    Raises
+    ------
+    rbcflow.errors.ConfigError
+        A bad sweep file or point.
+    """
+    import pandas as pd
+
+    from rbcflow.study.spec import load_sweep
+
+    spec = load_sweep(sweep_file)
+    rows = [
+        {
+            "point": p.name,
+            "setup": p.setup,
+            "load": p.config["load"]["strength"],
+            "sigma_Pa": p.sigma_Pa,
+            "mu_m": p.config["cell"]["mu_m"],
+            "time_acceleration": p.config["numerics"]["time_acceleration"],
+            "est_steps": p.est_steps,
+            "max_steps": p.max_steps,
+            "est_core_h": p.est_core_s / 3600.0,
+            "max_core_h": p.max_core_s / 3600.0,
+        }
+        for p in spec.points
+    ]
+    table = pd.DataFrame(rows)
+    runs = workers or max(1, (os.cpu_count() or 1) // max(1, threads_per_run))
+    table.attrs.update(
+        est_core_h=spec.est_core_hours,
+        max_core_h=spec.max_core_hours,
+        wall_h=spec.wall_hours(runs, threads_per_run),
+        wall_h_64=spec.wall_hours(64),
+    )
+    return table
 
 
 def report(directory: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
