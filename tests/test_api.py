@@ -44,7 +44,8 @@ def test_plan_is_the_dry_run_as_a_table() -> None:
     from pathlib import Path
 
     sweep = Path(__file__).resolve().parents[1] / "examples" / "paper-quick.toml"
-    table = rbcflow.plan(sweep, workers=2)
+    table = rbcflow.plan(sweep, workers=2, measure_speed=True)
+    assert 0.05 < table.attrs["speed_factor"] < 20  # a reading, not a bound: any machine
     assert len(table) == 81 and table["point"].is_unique
     assert set(table["time_acceleration"]) == {"auto"}
     assert (table["est_steps"] <= table["max_steps"]).all()
@@ -56,5 +57,6 @@ def test_plan_is_the_dry_run_as_a_table() -> None:
         [sys.executable, "-m", "rbcflow", "sweep", os.fspath(sweep), "--dry-run", "--workers", "2"],
         capture_output=True, text=True, env=env, timeout=240, check=True,
     ).stdout  # fmt: skip
-    assert f"estimated {table.attrs['est_core_h']:.3g} core-hours" in dry
-    assert f"estimated wall time here: {table.attrs['wall_h']:.3g} h" in dry
+    assert f"estimated {table.attrs['est_core_h']:.3g} core-hours at the reference speed" in dry
+    # the dry run scales the wall time by the speed it measured here, plan() does not
+    assert "x the reference" in dry and "estimated wall time here:" in dry

@@ -315,6 +315,7 @@ def plan(
     *,
     workers: int | None = None,
     threads_per_run: int = 1,
+    measure_speed: bool = False,
 ) -> pd.DataFrame:
     """Tell what a sweep will run and cost, as ``rbcflow sweep FILE --dry-run``; run nothing.
 
@@ -326,6 +327,10 @@ def plan(
         Runs at once for the wall-time estimate (default: cores / threads_per_run).
     threads_per_run : int
         OpenMP threads of each run.
+    measure_speed : bool
+        Also time a tiny run here (about a second, as the dry run does) and put how much
+        slower or faster than the reference this machine steps in ``attrs["speed_factor"]``
+        (multiply the core-hours and wall times by it).
 
     Returns
     -------
@@ -333,9 +338,10 @@ def plan(
         One row per point: ``point``, ``setup``, ``load`` (N or 1/s), ``sigma_Pa`` (Pa),
         ``mu_m`` (N s/m), ``time_acceleration`` (the setting: a number or "auto"),
         ``est_steps``, ``max_steps`` and ``est_core_h``, ``max_core_h`` (the estimate of
-        docs/study.md, "What a point costs"; max: every phase to its time limit). ``attrs``
-        holds the totals: ``est_core_h``, ``max_core_h``, ``wall_h`` (on ``workers`` runs at
-        once) and ``wall_h_64`` (64 runs of 1 thread at once).
+        docs/study.md, "What a point costs"; max: every phase to its time limit; at the
+        reference machine's speed). ``attrs`` holds the totals: ``est_core_h``,
+        ``max_core_h``, ``wall_h`` (on ``workers`` runs at once) and ``wall_h_64`` (64 runs of
+        1 thread at once).
 
     Raises
     ------
@@ -370,6 +376,10 @@ def plan(
         wall_h=spec.wall_hours(runs, threads_per_run),
         wall_h_64=spec.wall_hours(64),
     )
+    if measure_speed:
+        from rbcflow.driver.speed import speed_factor
+
+        table.attrs["speed_factor"] = speed_factor(threads_per_run)[0]
     return table
 
 

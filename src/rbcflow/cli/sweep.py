@@ -88,16 +88,25 @@ def print_plan(sweep, workers: int, args: argparse.Namespace) -> None:
     print(
         f"{sweep.name}: {n} runs"
         + (f" (listed {n + dup} times: {dup} repeat{'s' * (dup == 1)} a point)" if dup else "")
-        + f", estimated {est:.3g} core-hours (at most {mx:.3g} if every "
+        + f", estimated {est:.3g} core-hours at the reference speed (at most {mx:.3g} if every "
         f"phase runs to its max time); {where}"
     )
     if not (args.scheduler or sweep.cluster):
-        here = max(1, min(workers, used // args.threads_per_run))
+        from rbcflow.driver.speed import speed_factor
+
+        t = args.threads_per_run
+        here = max(1, min(workers, used // t))
+        factor, per_step = speed_factor(t)
         print(
-            f"estimated wall time here: {sweep.wall_hours(here, args.threads_per_run):.3g} h "
-            f"(at most {sweep.wall_hours(here, args.threads_per_run, expected=False):.3g} h); "
-            f"on a 64-core node, 64 x 1 thread: {sweep.wall_hours(64):.3g} h (its longest "
-            f"point: {max((p.est_core_s for p in sweep.points), default=0) / 3600:.3g} h)"
+            f"this machine: {1e3 * per_step:.3g} ms per step of a tiny run at {t} thread(s), "
+            f"{factor:.2f} x the reference: ~{factor * est:.3g} core-hours"
+        )
+        print(
+            f"estimated wall time here: {factor * sweep.wall_hours(here, t):.3g} h "
+            f"(at most {factor * sweep.wall_hours(here, t, expected=False):.3g} h); "
+            f"on a 64-core node as fast, 64 x 1 thread: {factor * sweep.wall_hours(64):.3g} h "
+            f"(its longest point: "
+            f"{factor * max((p.est_core_s for p in sweep.points), default=0) / 3600:.3g} h)"
         )
 
 

@@ -64,13 +64,14 @@ FAR_FIELD_BYTES_PER_NODE = (8 * Q + 10) * F64
 FLUID_SNAPSHOT_BYTES_PER_NODE = 16 * F64
 # The interpreter with numpy, the extension, rich and matplotlib: 125 MiB measured, rounded up.
 BASE_BYTES = 200 * MIB
-# Cost of one coupled step in core-seconds, from its lattice nodes and membrane vertices. Fitted
-# to the three examples' runs (docs/performance-log.md: 0.75, 1.19 and 2.94 ms per step at 2 threads
-# for 35.6k, 109k and 394k nodes with 642 vertices) and checked on a tiny run (8100 nodes, 252
-# vertices: 0.52 ms per step at 1 thread predicted, 0.53 measured). For planning a sweep before
-# any step ran; a run measures its own wall time per step on its first steps.
-CORE_S_PER_NODE = 12.2e-9
-CORE_S_PER_VERTEX = 1.65e-6
+# Cost of one coupled step in core-seconds, from its lattice nodes and membrane vertices: the
+# reference machine's. Fitted (least squares) to the 69 points of the committed study
+# (docs/results/results.csv: wall time over steps, R = 5 and 8, one thread per run and two runs
+# at a time, as a sweep runs them). Machines differ by up to two times (rbcflow.driver.speed
+# times this one: the sweep's dry run scales these by it); a run measures its own wall time per
+# step on its first steps.
+CORE_S_PER_NODE = 14.1e-9
+CORE_S_PER_VERTEX = 0.886e-6
 
 
 def padded_stride(n: int, itemsize: int) -> int:
