@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rbcflow.config import load_config
-from rbcflow.driver.acceleration import MEASURE_SAMPLES, AccelerationControl
+from rbcflow.driver.acceleration import MEASURE_SAMPLES, TIME_SCALE_MARGIN, AccelerationControl
 from rbcflow.solver.acceleration import grid_above
 from rbcflow.solver.checks import derive
 
@@ -38,12 +38,12 @@ def test_the_measured_time_scale_of_an_exponential_decay_is_its_time_constant() 
     d = 0.2 * np.exp(-t / tau)
     measured = ctl.time_scale(t, d, 0 * t, 0.0, False)
     # the least-squares slope over the last 5 samples of an exponential, against their mean:
-    # tau to second order in the window (2e-4 s here against tau = 4e-3 s)
-    assert measured == pytest.approx(tau, rel=1e-3)
+    # tau to second order in the window (2e-4 s here against tau = 4e-3 s), counted at half
+    assert measured == pytest.approx(TIME_SCALE_MARGIN * tau, rel=1e-3)
     # a turning shape counts: a cell turning at 50 rad/s with D = 0.2 changes on 1/(2 * 50) s
     phi = 50.0 * t
     turning = ctl.time_scale(t, 0.2 + 0 * t, phi, 0.0, False)
-    assert turning == pytest.approx(1 / 100, rel=1e-6)
+    assert turning == pytest.approx(TIME_SCALE_MARGIN / 100, rel=1e-6)
     # while a flow is on, its 1/gdot bounds the time scale
     shear = AccelerationControl(
         derive(

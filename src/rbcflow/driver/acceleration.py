@@ -31,6 +31,11 @@ import numpy as np
 from rbcflow.solver.acceleration import AccelerationLimits, grid_above
 
 MEASURE_SAMPLES = 5
+# The measured shape time counts at half its value: at the bound Re_p = 0.1 the fluid's inertia
+# moves D by ~1 % of its change (docs/units.md), and a that grows with a slope taken over the
+# last samples meets the bound exactly where the shape still changes; the margin keeps D(t)
+# within 0.5 % of D_av of a run at a small fixed a (docs/validation.md).
+TIME_SCALE_MARGIN = 0.5
 
 
 def _slope(t: np.ndarray, y: np.ndarray) -> float:
@@ -63,7 +68,7 @@ class AccelerationControl:
         d_mid = float(d[sel].mean())
         rate = math.hypot(rate_d, 2.0 * d_mid * rate_phi)
         size = abs(d_mid - d_rest)
-        t_shape = size / rate if rate > 0 else math.inf
+        t_shape = TIME_SCALE_MARGIN * size / rate if rate > 0 else math.inf
         t_flow = self.limits.t_flow_s if load_on else math.inf
         return min(t_shape, t_flow)
 

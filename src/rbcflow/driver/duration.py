@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from rbcflow.config import RunConfig
-from rbcflow.driver.acceleration import MEASURE_SAMPLES
+from rbcflow.driver.acceleration import MEASURE_SAMPLES, TIME_SCALE_MARGIN
 from rbcflow.driver.protocol import MIN_SAMPLES
 from rbcflow.solver.acceleration import AccelerationLimits, grid_above
 from rbcflow.solver.checks import acceleration_limits, response_time
@@ -146,12 +146,13 @@ def steps_adaptive(
         if k + 1 < MEASURE_SAMPLES:
             continue
         grown = math.expm1(min(t / tau_s, 50.0))
-        if (
-            flow_on
-        ):  # an approach from rest, D = D_ss (1 - e^(-t/tau)): D / D' = tau (e^(t/tau) - 1)
-            t_min = tau_s * grown
-        else:  # a decay, D = D_av e^(-t/tau): tau, until a slower mode takes over
-            t_min = min(tau_s * (1.0 + grown), max(tau_s, t_slow_s))
+        # loading, an approach from rest D = D_ss (1 - e^(-t/tau)): D / D' = tau (e^(t/tau) - 1);
+        # relaxation, a decay D = D_av e^(-t/tau): tau, until a slower mode takes over
+        if flow_on:
+            t_shape = tau_s * grown
+        else:
+            t_shape = min(tau_s * (1.0 + grown), max(tau_s, t_slow_s))
+        t_min = TIME_SCALE_MARGIN * t_shape
         if flow_on:
             t_min = min(t_min, limits.t_flow_s)
         target = limits.choose(t_min)
