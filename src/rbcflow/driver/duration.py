@@ -20,7 +20,7 @@ the model (docs/study.md, "What a point costs"):
 Each phase lasts the longest of those that apply, within its time limit. The constants were
 fitted (least squares in log T) to the 69 measured points of the committed study
 (docs/results/results.csv: 3 loads, mu_m = 0 to 3.18e-7 N s/m, kS = 5.3e-6 to 1.6e-4 N/m, fixed
-a from 5 to 60; the total of both phases) and to the phases of 35 adaptive and fixed-a runs at
+a from 5 to 60; the total of both phases) and to the phases of adaptive and fixed-a runs at
 R = 5 and 8 (benchmarks/adaptive_acceleration.py, the mu_m = 0 points of
 examples/paper-quick.toml); benchmarks/cost_model.py prints the comparison of the steps.
 

@@ -26,6 +26,11 @@ PROBE = [
 ]
 WARM_STEPS = 50
 TIMED_STEPS = 400
+# The probe's bare steps against a whole run's wall time per step (which the reference counts:
+# its samples, outputs and set-up too): on the Zen 5 the probe took 0.143-0.154 ms a step with a
+# run on the other core, and that machine's runs of the same lattice 0.186 ms (the fit of 40
+# runs' wall time per step, 8.83 ns per node and 0.455 us per vertex): 0.78.
+PROBE_SHARE = 0.78
 
 
 def speed_factor(threads: int = 1) -> tuple[float, float]:
@@ -46,4 +51,4 @@ def speed_factor(threads: int = 1) -> tuple[float, float]:
         _core.set_threads(before)
     nodes = math.prod(sim.box.shape)
     reference = CORE_S_PER_NODE * nodes + CORE_S_PER_VERTEX * sim.membrane.nv
-    return per_step * threads / reference, per_step
+    return per_step * threads / (PROBE_SHARE * reference), per_step
