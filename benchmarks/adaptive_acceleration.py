@@ -2,12 +2,16 @@
 
     python benchmarks/adaptive_acceleration.py run OUT [--only NAME ...] [--threads N]
     python benchmarks/adaptive_acceleration.py table OUT
+    python benchmarks/adaptive_acceleration.py saved OUT
 
 `run` makes one `rbcflow run` per case below into OUT/<name> (a case already completed is
 skipped, an interrupted one resumed), `table` compares each adaptive run with its fixed-a
 reference: steps, wall time, D_av, t_L, t_R, t~ = t_L/t_R and the largest |D_auto - D_fixed| over
 the samples (the reference interpolated onto the adaptive run's times, each phase from its own
-start), in units of D_av. docs/validation.md, "Adaptive time acceleration", quotes the table.
+start), in units of D_av. `saved` lists the mu_m = 0 points' steps and wall times at the fixed
+a of a study and adaptive; a fixed-a run not made is derived from the adaptive run (its phase
+durations over a dt at that a, its wall time per step), marked so. docs/validation.md,
+"Adaptive time acceleration", quotes both tables.
 """
 
 from __future__ import annotations
@@ -129,17 +133,54 @@ def table(out: Path) -> None:
             )
 
 
+def saved(out: Path) -> None:
+    from rbcflow.config import RunConfig
+    from rbcflow.solver.units import LatticeUnits
+
+    def wall(x: float) -> str:
+        return f"{x / 60:.1f} min" if x >= 60 else f"{x:.0f} s"
+
+    print("| point | R | fixed a | fixed: steps | fixed: wall | adaptive: a | adaptive: steps |"
+          " adaptive: wall | steps saved |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    points = [("shs10-m0", "shear, 10 1/s", 5), ("shs1.23-m0", "shear, 1.23 1/s", 5),
+              ("frm10-m0", "four-roll, 10 1/s", 5), ("sts5-m0", "stretching, 5 pN", 6)]  # fmt: skip
+    for stem, label, a in points:
+        for r in (5, 8):
+            auto = out / f"{stem}-R{r}-auto" / "summary.json"
+            if not auto.exists():
+                continue
+            s = json.loads(auto.read_text())
+            ref = out / f"{stem}-R{r}-a{a}" / "summary.json"
+            if ref.exists():
+                f = json.loads(ref.read_text())
+                steps, secs, tag = f["steps"], f["wall_time_s"], ""
+            else:
+                dt1 = LatticeUnits.from_config(RunConfig.from_dict(s["config"]), 1.0).time_unit
+                t = s["loading"]["duration_s"] + s["relaxation"]["duration_s"]
+                steps = round(t / (a * dt1))
+                secs, tag = steps * s["wall_time_s"] / s["steps"], " (derived)"
+            used = s["time_acceleration"]
+            print(
+                f"| {label} | {r} | {a} | {steps:,}{tag} | {wall(secs)}{tag} | "
+                f"{used['min']:g}-{used['max']:g} | {s['steps']:,} | {wall(s['wall_time_s'])} | "
+                f"{steps / s['steps']:.0f}x |"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("run", "table"))
+    ap.add_argument("what", choices=("run", "table", "saved"))
     ap.add_argument("out", type=Path)
     ap.add_argument("--only", nargs="*", default=[])
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     if args.what == "run":
         run(args.out, args.only, args.threads)
-    else:
+    elif args.what == "table":
         table(args.out)
+    else:
+        saved(args.out)
 
 
 if __name__ == "__main__":
