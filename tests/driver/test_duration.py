@@ -15,6 +15,7 @@ import pytest
 
 import rbcflow
 from rbcflow.config import load_config
+from rbcflow.driver.acceleration import TIME_SCALE_MARGIN
 from rbcflow.driver.cost import estimate_run
 from rbcflow.driver.duration import (
     BENDING_RELAXATION,
@@ -116,9 +117,10 @@ def test_the_adaptive_replay_runs_at_the_cap_once_the_shape_is_slow() -> None:
     # at most the whole phase at the cap plus the ramp; at least the phase at the cap
     at_cap = steps_fixed(1.0, block, math.ceil(block / (cap * dt1)), 19)
     assert at_cap <= long_steps < 1.1 * at_cap
-    # a slowest mode of 2 ms caps a in the relaxation at the inertia bound at 2 ms
+    # a slowest mode of 2 ms caps a in the relaxation at the inertia bound at 2 ms, counted at
+    # the controller's margin (half)
     _, _, hi_slow = steps_adaptive(1.0, 1e-3, False, lim, block, 19, t_slow_s=2e-3)
-    assert hi_slow == lim.choose(2e-3) < cap
+    assert hi_slow == lim.choose(TIME_SCALE_MARGIN * 2e-3) < cap
 
 
 def test_an_adaptive_tiny_run_costs_what_its_estimate_says(tmp_path: Path) -> None:
