@@ -348,39 +348,10 @@ def plan(
     rbcflow.errors.ConfigError
         A bad sweep file or point.
     """
-    import pandas as pd
-
+    from rbcflow.study.plan import plan_table
     from rbcflow.study.spec import load_sweep
 
-    spec = load_sweep(sweep_file)
-    rows = [
-        {
-            "point": p.name,
-            "setup": p.setup,
-            "load": p.config["load"]["strength"],
-            "sigma_Pa": p.sigma_Pa,
-            "mu_m": p.config["cell"]["mu_m"],
-            "time_acceleration": p.config["numerics"]["time_acceleration"],
-            "est_steps": p.est_steps,
-            "max_steps": p.max_steps,
-            "est_core_h": p.est_core_s / 3600.0,
-            "max_core_h": p.max_core_s / 3600.0,
-        }
-        for p in spec.points
-    ]
-    table = pd.DataFrame(rows)
-    runs = workers or max(1, (os.cpu_count() or 1) // max(1, threads_per_run))
-    table.attrs.update(
-        est_core_h=spec.est_core_hours,
-        max_core_h=spec.max_core_hours,
-        wall_h=spec.wall_hours(runs, threads_per_run),
-        wall_h_64=spec.wall_hours(64),
-    )
-    if measure_speed:
-        from rbcflow.driver.speed import speed_factor
-
-        table.attrs["speed_factor"] = speed_factor(threads_per_run)[0]
-    return table
+    return plan_table(load_sweep(sweep_file), workers, threads_per_run, measure_speed)
 
 
 def report(directory: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
