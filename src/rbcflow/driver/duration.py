@@ -11,7 +11,7 @@ the model (docs/study.md, "What a point costs"):
 - the bending mode t_b = mu_out r^3 / kB (0.36 s for the paper's cell): the slow settling of the
   shape after the fast response. It shows in D only at small strain eps = k sigma r / G (k per
   load, STRAIN_PER_SIGMA), for BENDING_LOADING or BENDING_RELAXATION t_b / (1 + (eps /
-  BENDING_STRAIN)^BENDING_POWER);
+  BENDING_STRAIN)^BENDING_POWER), the relaxation's shorter at a finer lattice (R_FIT / R);
 - the flow's own time 1/gdot: a sheared cell takes SHEAR_TURNS / gdot to orient and settle into
   tank-treading, a four-roll cell FOURROLL_TURNS / gdot;
 - and the criteria: the loading is steady after ~LOADING_TIMES tau_L, the relaxation has decayed
@@ -62,6 +62,11 @@ BENDING_POWER = 0.822
 # pulled patch for stretching, mu_out gdot or 2 mu_out gdot in the flows, which strain the whole
 # cell at a far smaller stress
 STRAIN_PER_SIGMA = {"stretch": 1.0, "shear": 6.70, "fourroll": 35.2}
+# The relaxation's slow tail shortens with the resolution: R = 5 -> 8 took it to 0.63, 0.39,
+# 0.32 and 0.82 of its length (stretching 5 pN, shear 10 and 1.23 1/s, four-roll 10 1/s, all
+# mu_m = 0; benchmarks/adaptive_acceleration.py): taken as R_FIT / R, the constants above being
+# fitted at R = 5
+R_FIT = 5.0
 SHEAR_TURNS = 2.08
 FOURROLL_TURNS = 0.313
 FOURROLL_LOADING_RATE = 0.289
@@ -109,8 +114,8 @@ def phase_durations(cfg: RunConfig, sigma_Pa: float) -> PhaseDurations:
     shows = t_b / (1.0 + (eps / BENDING_STRAIN) ** BENDING_POWER)
     decay_times = math.log(1.0 / p.relax_threshold) if 0 < p.relax_threshold < 1 else 5.0
     loading = min(p.max_load_time, max(LOADING_TIMES * tau_load, BENDING_LOADING * shows, flow))
-    relaxation = min(p.max_relax_time, max(decay_times * tau, BENDING_RELAXATION * shows))
-    bending = BENDING_RELAXATION * shows
+    bending = BENDING_RELAXATION * shows * min(1.0, R_FIT / cfg.numerics.radius_lattice)
+    relaxation = min(p.max_relax_time, max(decay_times * tau, bending))
     return PhaseDurations(tau, tau_load, bending, flow, loading, relaxation, decay_times)
 
 
