@@ -142,25 +142,29 @@ def steps_adaptive(
     the relaxation's decay, whose time scale grows up to t_slow, the time constant of its
     slowest mode (see the module docstring)."""
     dt1 = limits.units1.time_unit
+
+    def t_min(t: float) -> float:
+        grown = math.expm1(min(t / tau_s, 50.0))
+        # loading, an approach from rest D = D_ss (1 - e^(-t/tau)): D / D' = tau (e^(t/tau) - 1);
+        # relaxation, a decay D = D_av e^(-t/tau): tau, until a slower mode takes over
+        if flow_on:
+            return min(TIME_SCALE_MARGIN * tau_s * grown, limits.t_flow_s)
+        return TIME_SCALE_MARGIN * min(tau_s * (1.0 + grown), max(tau_s, t_slow_s))
+
+    # t_min only grows, and with it the a the bounds allow: once a has reached the a of the
+    # longest time scale, every later block is stepped at it
+    final = limits.choose(t_min(math.inf))
     n = _blocks(seconds, block_s, min_blocks)
     a = limits.choose(limits.switch_time_scale(flow_on))
     steps, lo, hi = 0, a, a
     for k in range(n):
         steps += math.ceil(block_s / (a * dt1) - 1e-9)
-        t = (k + 1) * block_s
         if k + 1 < MEASURE_SAMPLES:
             continue
-        grown = math.expm1(min(t / tau_s, 50.0))
-        # loading, an approach from rest D = D_ss (1 - e^(-t/tau)): D / D' = tau (e^(t/tau) - 1);
-        # relaxation, a decay D = D_av e^(-t/tau): tau, until a slower mode takes over
-        if flow_on:
-            t_shape = tau_s * grown
-        else:
-            t_shape = min(tau_s * (1.0 + grown), max(tau_s, t_slow_s))
-        t_min = TIME_SCALE_MARGIN * t_shape
-        if flow_on:
-            t_min = min(t_min, limits.t_flow_s)
-        target = limits.choose(t_min)
+        if a == final:
+            steps += (n - k - 1) * math.ceil(block_s / (a * dt1) - 1e-9)
+            break
+        target = limits.choose(t_min((k + 1) * block_s))
         a = target if target <= a else min(target, max(grid_above(a), limits.lo))
         lo, hi = min(lo, a), max(hi, a)
     return steps, lo, hi
