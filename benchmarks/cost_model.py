@@ -23,8 +23,9 @@ from rbcflow.driver.cost import estimate_run
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _from_table() -> list[tuple[str, object, int]]:
-    """(label, config, measured steps) of the committed study (examples/paper-quick.toml)."""
+def committed_points() -> list[tuple[str, object, int]]:
+    """(label, config, measured steps) of the committed study (examples/paper-quick.toml as it
+    was run: fixed a; tests/driver/test_duration.py checks the model on them too)."""
     # the protocol limits of examples/paper-quick.toml: 1 s, and 0.12 s and 0.04 s at the
     # ten and thirty times stiffer kS of its Fig. 5 points
     out = []
@@ -60,7 +61,7 @@ def _from_runs(dirs: list[str]) -> list[tuple[str, object, int]]:
 
 
 def main() -> None:
-    points = _from_runs(sys.argv[1:]) if len(sys.argv) > 1 else _from_table()
+    points = _from_runs(sys.argv[1:]) if len(sys.argv) > 1 else committed_points()
     print("| point | a | measured steps | estimated | estimate / measured |")
     print("|---|---|---|---|---|")
     outside = 0

@@ -3,7 +3,7 @@ against measured runs: the committed study, and an adaptive run replayed through
 
 from __future__ import annotations
 
-import csv
+import importlib.util
 import json
 import math
 import os
@@ -33,32 +33,14 @@ PACKAGE_ROOT = Path(rbcflow.__file__).resolve().parents[1]
 
 
 def _committed_points() -> list[tuple[str, object, int]]:
-    """The committed study's points (examples/paper-quick.toml as it was run: fixed a, 1 s
-    limits, 0.12 s and 0.04 s at the stiffer kS) with their measured steps."""
-    out = []
-    with open(ROOT / "docs" / "results" / "results.csv", newline="") as fh:
-        for r in csv.DictReader(fh):
-            if not r["steps"]:
-                continue
-            kS = float(r["kS"])
-            limit = "1 s" if kS < 1e-5 else ("0.12 s" if kS < 1e-4 else "0.04 s")
-            unit = "N" if r["setup"] == "stretch" else "1/s"
-            cfg = load_config(
-                EXAMPLES / f"{r['setup']}.toml",
-                [
-                    f"numerics.radius_lattice={int(float(r['radius_lattice']))}",
-                    f"numerics.mesh_frequency={int(float(r['mesh_frequency']))}",
-                    f'cell.mu_m="{r["mu_m"]} N s/m"',
-                    f'cell.kS="{r["kS"]} N/m"',
-                    f"numerics.time_acceleration={r['time_acceleration']}",
-                    f'protocol.max_load_time="{limit}"',
-                    f'protocol.max_relax_time="{limit}"',
-                    f'load.strength="{r["load"]} {unit}"',
-                ],
-            )
-            name = f"{r['setup']} {float(r['load']):.3g} mu_m={float(r['mu_m']):.3g} kS={kS:.2g}"
-            out.append((name, cfg, int(r["steps"])))
-    return out
+    """The committed study's points with their measured steps, read as
+    benchmarks/cost_model.py reads them (one reader for the benchmark and the test)."""
+    spec = importlib.util.spec_from_file_location(
+        "cost_model", ROOT / "benchmarks" / "cost_model.py"
+    )
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module.committed_points()
 
 
 def test_the_estimate_holds_on_the_committed_study() -> None:
