@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -18,6 +17,8 @@ def plan_table(
     the reference speed); ``attrs`` the totals, the wall time on ``workers`` runs at once and
     on 64, and with ``measure_speed`` this machine's speed against the reference."""
     import pandas as pd
+
+    from rbcflow.study.coordinator import default_workers
 
     rows = [
         {
@@ -35,7 +36,7 @@ def plan_table(
         for p in spec.points
     ]
     table = pd.DataFrame(rows)
-    runs = workers or max(1, (os.cpu_count() or 1) // max(1, threads_per_run))
+    runs = workers or default_workers(threads_per_run)
     table.attrs.update(
         est_core_h=spec.est_core_hours,
         max_core_h=spec.max_core_hours,
