@@ -45,7 +45,7 @@ from rbcflow.config import RunConfig
 from rbcflow.driver.acceleration import MEASURE_SAMPLES, TIME_SCALE_MARGIN
 from rbcflow.driver.protocol import MIN_SAMPLES
 from rbcflow.solver.acceleration import AccelerationLimits, grid_above
-from rbcflow.solver.checks import acceleration_limits, response_time
+from rbcflow.solver.checks import acceleration_limits, shear_modulus
 from rbcflow.solver.loads.base import Box, Load
 from rbcflow.solver.shapes import rbc_mesh
 from rbcflow.solver.units import LatticeUnits
@@ -97,9 +97,7 @@ class PhaseDurations:
 def phase_durations(cfg: RunConfig, sigma_Pa: float) -> PhaseDurations:
     """The model's durations of the loading and the relaxation (physical seconds)."""
     cell, p = cfg.cell, cfg.protocol
-    t_cell = response_time(cfg)
-    # response_time is (mu_out r + mu_m) / G: recover G from it, the law's own modulus
-    G = (cfg.fluid.mu_out * cell.radius + cell.mu_m) / t_cell
+    G = shear_modulus(cfg)
     tau = (C_FLUID * cfg.fluid.mu_out * cell.radius + C_MEMBRANE * cell.mu_m) / G
     gdot = cfg.load.strength if cfg.setup in ("shear", "fourroll") else 0.0
     tau_load = tau

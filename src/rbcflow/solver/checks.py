@@ -67,15 +67,19 @@ class Lattice:
         }
 
 
-def response_time(cfg: RunConfig) -> float:
-    """The cell's viscoelastic response time t_cell = (mu_out r + mu_m) / G (s).
-
-    G is the small-strain shear modulus of the chosen elastic law (kS for Barthes-Biesel, kS/3 for
-    the paper's printed form; docs/membrane.md): the fluid's and the membrane's dissipation
-    against the cell's elasticity."""
+def shear_modulus(cfg: RunConfig) -> float:
+    """G (N/m), the small-strain shear modulus of the chosen elastic law (kS for Barthes-Biesel,
+    kS/3 for the paper's printed form; docs/membrane.md)."""
     cell = cfg.cell
-    law = MembraneParams(kS=cell.kS, kalpha=cell.kalpha, skalak_form=cell.skalak_form)
-    return (cfg.fluid.mu_out * cell.radius + cell.mu_m) / law.shear_modulus()
+    return MembraneParams(
+        kS=cell.kS, kalpha=cell.kalpha, skalak_form=cell.skalak_form
+    ).shear_modulus()
+
+
+def response_time(cfg: RunConfig) -> float:
+    """The cell's viscoelastic response time t_cell = (mu_out r + mu_m) / G (s): the fluid's
+    and the membrane's dissipation against the cell's elasticity (G: `shear_modulus`)."""
+    return (cfg.fluid.mu_out * cfg.cell.radius + cfg.cell.mu_m) / shear_modulus(cfg)
 
 
 @dataclass(frozen=True)
@@ -166,10 +170,7 @@ def acceleration_limits(
         stiffness_bound=MAX_MEMBRANE_STIFFNESS[cfg.numerics.ibm_kernel],
         mach1=abs(u1.velocity(v)) / math.sqrt(1.0 / 3.0),
         t_cell_s=response_time(cfg),
-        t_fast_s=response_time(cfg)
-        * cfg.fluid.mu_out
-        * cfg.cell.radius
-        / (cfg.fluid.mu_out * cfg.cell.radius + cfg.cell.mu_m),
+        t_fast_s=cfg.fluid.mu_out * cfg.cell.radius / shear_modulus(cfg),
         t_flow_s=1.0 / rate if rate > 0 else math.inf,
     )
 
