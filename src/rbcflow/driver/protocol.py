@@ -71,8 +71,6 @@ class ProtocolState:
     centring: dict[str, float] = field(
         default_factory=lambda: {"corrections": 0, "total_um": 0.0, "largest_um": 0.0}
     )
-    # an adaptive time acceleration's changes so far (rbcflow.driver.acceleration)
-    acceleration_changes: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -84,7 +82,6 @@ class ProtocolState:
             "relaxation": None if self.relaxation is None else vars(self.relaxation),
             "block_steps_done": self.block_steps_done,
             "centring": dict(self.centring),
-            "acceleration_changes": self.acceleration_changes,
         }
 
     @classmethod
@@ -100,7 +97,6 @@ class ProtocolState:
         )
         if "centring" in d:
             s.centring = dict(d["centring"])
-        s.acceleration_changes = int(d.get("acceleration_changes", 0))
         s.loading = None if d["loading"] is None else PhaseResult(**d["loading"])
         s.relaxation = None if d["relaxation"] is None else PhaseResult(**d["relaxation"])
         return s
@@ -385,4 +381,3 @@ class Protocol:
         if a != a_now:
             sim.change_time_acceleration(a)
             self.sample_steps = self._steps_per_sample()
-            st.acceleration_changes += 1

@@ -196,10 +196,12 @@ def l2_problems(fit: FitResult, window_s: float) -> str:
     return "; ".join(problems)
 
 
-def acceleration_used(samples: list[dict[str, Any]], changes: int) -> dict[str, Any]:
-    """The time acceleration the run stepped at: smallest, largest, and how often it changed."""
+def acceleration_used(samples: list[dict[str, Any]]) -> dict[str, Any]:
+    """The time acceleration the run stepped at: smallest, largest, and how often it changed
+    (every change holds from the next block on, so the next sample shows it)."""
     a = [float(r["time_acceleration"]) for r in samples if r.get("time_acceleration") is not None]
-    return {"min": min(a) if a else None, "max": max(a) if a else None, "changes": int(changes)}
+    changes = sum(x != y for x, y in zip(a, a[1:], strict=False))
+    return {"min": min(a) if a else None, "max": max(a) if a else None, "changes": changes}
 
 
 def build_summary(
@@ -240,7 +242,7 @@ def build_summary(
         },
         **drift_and_volume(st.samples, sim.reference_point_um()),
         "centring": {"on": bool(sim.centring), **st.centring},
-        "time_acceleration": acceleration_used(st.samples, st.acceleration_changes),
+        "time_acceleration": acceleration_used(st.samples),
         "steps": sim.steps,
         "wall_time_s": wall_s,
         "threads": threads,
