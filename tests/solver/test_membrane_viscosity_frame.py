@@ -143,7 +143,9 @@ def test_fused_step_forces_equal_the_two_call_path_in_the_current_frame():
         s_f, s_s = fused.viscous_state(), split.viscous_state()
         assert np.abs(s_f - s_s).max() <= 1e-14 * np.abs(s_s).max()
     # and the frame does change the forces of this (large) deformation
-    ref = MembraneModel(m, MembraneParams(kS=1.0, kalpha=50.0, kB=0.1, mu_s=1.0, mu_d=2.0))
+    ref_params = MembraneParams(kS=1.0, kalpha=50.0, kB=0.1, mu_s=1.0, mu_d=2.0,
+                                viscosity_frame="reference")  # fmt: skip
+    ref = MembraneModel(m, ref_params)
     f_ref = ref.viscous_forces_step(x, 0.1)
     f_cur = MembraneModel(m, p).viscous_forces_step(x, 0.1)
     print(f"fused vs two-call (current frame): {worst:.2e}; current vs reference viscous forces "
@@ -154,10 +156,10 @@ def test_fused_step_forces_equal_the_two_call_path_in_the_current_frame():
 
 def test_viscosity_frame_key():
     base: list[str] = []
-    assert load_config(None, base).cell.viscosity_frame == "reference"
-    assert MembraneParams().viscosity_frame == "reference"
-    cfg = load_config(None, [*base, "cell.viscosity_frame=current"])
-    assert cfg.cell.viscosity_frame == "current"
+    assert load_config(None, base).cell.viscosity_frame == "current"
+    assert MembraneParams().viscosity_frame == "current"
+    cfg = load_config(None, [*base, "cell.viscosity_frame=reference"])
+    assert cfg.cell.viscosity_frame == "reference"
     with pytest.raises(ConfigError, match="viscosity_frame"):
         load_config(None, [*base, "cell.viscosity_frame=spatial"])
     with pytest.raises(ConfigError, match="viscosity_frame"):

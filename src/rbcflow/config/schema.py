@@ -79,10 +79,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "viscosity_frame": Key(
             "choice",
-            default="reference",
-            choices=("reference", "current"),
-            doc="frame of the SLS viscous law: reference (on the Green-strain rate) or current "
-            "(Boussinesq-Scriven on the current surface's rate of deformation)",
+            default="current",
+            choices=("current", "reference"),
+            doc="frame of the SLS viscous law: current (Boussinesq-Scriven on the current "
+            "surface's rate of deformation) or reference (on the Green-strain rate)",
         ),
     },
     "load": {

@@ -39,7 +39,7 @@ class CellConfig:
     mu_m: float
     kprime_ratio: float
     skalak_form: str
-    viscosity_frame: str = "reference"  # "reference" | "current" (docs/membrane.md)
+    viscosity_frame: str = "current"  # "current" | "reference" (docs/membrane.md)
 
     @property
     def kprime(self) -> float:

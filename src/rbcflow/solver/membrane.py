@@ -50,7 +50,7 @@ class MembraneParams:
     mu_d: float = 0.0
     k_prime_factor: float = DEFAULT_K_PRIME_FACTOR
     skalak_form: str = "barthes-biesel"
-    viscosity_frame: str = "reference"
+    viscosity_frame: str = "current"
 
     def __post_init__(self) -> None:
         for name in ("kS", "kalpha", "kB", "mu_s", "mu_d", "k_prime_factor"):

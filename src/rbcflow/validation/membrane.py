@@ -285,7 +285,11 @@ def _check_sls_forces() -> list[dict]:
 
     rng = np.random.default_rng(7)
     m = _unit_rbc(3)
-    p = MembraneParams(kS=1.0, kalpha=0.0, kB=0.0, mu_s=1.0, mu_d=2.0, k_prime_factor=5.0)
+    # The reference frame: the check freezes its stored tension, the second Piola-Kirchhoff
+    # tension of the Green strain the probe below reads (the current frame's forces are checked
+    # against its dissipation, validation.membrane_patch.viscous_power).
+    p = MembraneParams(kS=1.0, kalpha=0.0, kB=0.0, mu_s=1.0, mu_d=2.0, k_prime_factor=5.0,
+                       viscosity_frame="reference")  # fmt: skip
     core = _core.membrane.Membrane(m.points, m.triangles, m.edges, m.edge_opposite, p.to_core())
     x1 = _random_deformation(m.points, rng, 0.02)
     x2 = x1 + 0.01 * rng.standard_normal(x1.shape)
@@ -303,7 +307,8 @@ def _check_sls_forces() -> list[dict]:
     # own E by a zero-viscosity probe: a membrane whose state records E_prev after one step.
     probe = _core.membrane.Membrane(
         m.points, m.triangles, m.edges, m.edge_opposite,
-        MembraneParams(kS=1.0, kalpha=0.0, mu_s=1.0, mu_d=1.0, k_prime_factor=1.0).to_core(),
+        MembraneParams(kS=1.0, kalpha=0.0, mu_s=1.0, mu_d=1.0, k_prime_factor=1.0,
+                       viscosity_frame="reference").to_core(),
     )  # fmt: skip
     area0 = m.reference_quantities()["triangle_area"]
     ps = np.empty_like(s0)

@@ -53,14 +53,17 @@ def sls_patch_response(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Drive a flat patch through a uniform deviatoric Green-strain history E = diag(e, -e)(t).
 
+    The law in the reference frame (cell.viscosity_frame = "reference"), whose stored tension is
+    the Maxwell branch of that strain history; the current frame is checked by viscous_power.
     Returns times and the viscous deviatoric tension T_xx of triangle 0 (all are equal) in the
     triangle's frame, rotated to the patch frame (T_dev is a tensor; we compare its invariant
     sqrt(T:T/2)).
     """
     pts, tri = membrane_patch(3)
     core = patch_core(
-        pts, tri, kS=k_prime, kalpha=0.0, kB=0.0, mu_s=mu, mu_d=mu, k_prime_factor=1.0
-    )
+        pts, tri, kS=k_prime, kalpha=0.0, kB=0.0, mu_s=mu, mu_d=mu, k_prime_factor=1.0,
+        viscosity_frame="reference",
+    )  # fmt: skip
     dt = t_end / nsteps
     f = np.zeros_like(pts)
     s = np.empty(core.viscous_state_size())
@@ -79,7 +82,8 @@ def sls_patch_response(
 
 
 def check_sls() -> list[dict]:
-    """SLS Maxwell branch against its analytic solution, and the k' -> oo limit.
+    """SLS Maxwell branch against its analytic solution, and the k' -> oo limit (reference
+    frame), and the current frame's (the default's) viscous power against Boussinesq-Scriven.
 
     Under E_dev = diag(e, -e)(t) the Maxwell branch gives |T_dev| (the norm sqrt(T_xx^2 + T_xy^2)
     of the traceless tension):
@@ -110,6 +114,12 @@ def check_sls() -> list[dict]:
             "SLS k'->oo: |tau_v| vs Boussinesq-Scriven 2 mu_s edot", tau[-1], 2 * mu * 1e-3, 1e-6
         )
     )
+    # The default (current) frame in its viscous limit on a patch stretched by 2 (area kept):
+    # the Boussinesq-Scriven power for a rate along the stretch and for dilation (mu_d = 2 mu_s).
+    for mode, mu_d in (("extension", 1.0), ("dilation", 2.0)):
+        r = viscous_power("current", 2.0, mode, mu_s=1.0, mu_d=mu_d)
+        recs.append(record(f"SLS current frame, stretch 2, {mode}: power vs Boussinesq-Scriven",
+                           r["measured"], r["analytic"], 1e-4))  # fmt: skip
     return recs
 
 
