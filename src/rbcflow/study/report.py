@@ -41,6 +41,7 @@ from rbcflow.study.figures.times import (
     two_quantities,
 )
 from rbcflow.study.figures.viscosity import fig5_fits, fig_mu
+from rbcflow.study.grid_error import grid_error_lines, grid_error_summary
 from rbcflow.study.markdown import md_table
 
 
@@ -85,20 +86,14 @@ def resolution_error(st: Study) -> list[str]:
 
 
 GRID_NOTE = "Largest coarse-grid error"
-# the figures whose numbers a grid error bounds: it is stated in their lines, not drawn
-_GRID_FIGURES = ("fig2", "fig3", "fig5", "fig6", "esi_tLcos", "esi_times")
+# the figures whose numbers a grid error bounds: drawn in their panels, stated in their lines
+_GRID_FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "esi_tLcos", "esi_times")
 
 
-def _add_grid_error(results: list[FigureResult], grid: list[str]) -> None:
-    """State the measured grid error in the lines of each times figure (the error bars are the
-    fit standard errors only)."""
-    note = next((x for x in grid if x.startswith(GRID_NOTE)), None)
-    text = (
-        f"{note[:-1]} (main against the coarser grid; not drawn: the error bars are the fit "
-        "standard errors only)."
-        if note
-        else "No grid error is measured (no point at a second resolution)."
-    )
+def _add_grid_error(results: list[FigureResult], st: Study) -> None:
+    """State the measured grid error per load type in the lines of each figure that shows
+    fitted times or D_av."""
+    text = grid_error_summary(st)
     for r in results:
         if not r.missing and r.name.startswith(_GRID_FIGURES):
             r.lines = [text, "", *r.lines]
@@ -130,7 +125,7 @@ def make_report(root: str | os.PathLike, out: str | os.PathLike | None = None) -
     st = Study.from_dir(rootp, figdir)
     fits = fig5_fits(st)
     results = [build() for build in _figure_builders(st, fits)]
-    _add_grid_error(results, resolution_error(st))
+    _add_grid_error(results, st)
     gif = shape_animation(st, figdir / "shape.gif")
     lines = _results_md(st, results, gif, fits)
     atomic_write_text(figdir / "results.md", "\n".join(lines) + "\n")
@@ -275,7 +270,8 @@ def _results_md(
         lines += ["![The shape animation](shape.gif)", "", f"`shape.gif`: {gif_point}, {gif_text}."]
     else:
         lines.append(f"Skipped: {gif_text}.")
-    lines += ["", "## Coarse-grid error", "", *resolution_error(st), ""]
+    lines += ["", "## Grid error of the main resolution", "", *grid_error_lines(st), ""]
+    lines += ["## Coarse-grid error", "", *resolution_error(st), ""]
     lines += ["## Grid convergence (observed order)", "", *convergence_section(st.table), ""]
     lines += [*_point_lists(st), ""]
     failed = st.table[st.table["status"] == "failed"]

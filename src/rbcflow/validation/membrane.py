@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -285,9 +286,7 @@ def _check_sls_forces() -> list[dict]:
 
     rng = np.random.default_rng(7)
     m = _unit_rbc(3)
-    # The reference frame: the check freezes its stored tension, the second Piola-Kirchhoff
-    # tension of the Green strain the probe below reads (the current frame's forces are checked
-    # against its dissipation, validation.membrane_patch.viscous_power).
+    # reference frame: its stored tension is work-conjugate to the Green strain the probe reads
     p = MembraneParams(kS=1.0, kalpha=0.0, kB=0.0, mu_s=1.0, mu_d=2.0, k_prime_factor=5.0,
                        viscosity_frame="reference")  # fmt: skip
     core = _core.membrane.Membrane(m.points, m.triangles, m.edges, m.edge_opposite, p.to_core())
@@ -303,13 +302,11 @@ def _check_sls_forces() -> list[dict]:
     core.get_viscous_state(s1)
     st = s1.reshape(-1, 7)
     tau = np.column_stack([st[:, 3] + st[:, 6], st[:, 4], st[:, 5] + st[:, 6]])
-    # Green strains from the Skalak invariants are not enough (need the tensor): use the kernel's
-    # own E by a zero-viscosity probe: a membrane whose state records E_prev after one step.
+    # the kernel's own Green-strain tensor E: a probe membrane records E_prev after one step
+    probe_p = replace(p, mu_d=1.0, k_prime_factor=1.0)
     probe = _core.membrane.Membrane(
-        m.points, m.triangles, m.edges, m.edge_opposite,
-        MembraneParams(kS=1.0, kalpha=0.0, mu_s=1.0, mu_d=1.0, k_prime_factor=1.0,
-                       viscosity_frame="reference").to_core(),
-    )  # fmt: skip
+        m.points, m.triangles, m.edges, m.edge_opposite, probe_p.to_core()
+    )
     area0 = m.reference_quantities()["triangle_area"]
     ps = np.empty_like(s0)
     zero = np.zeros_like(x1)

@@ -22,6 +22,7 @@ from rbcflow.study.figures.style import (
     new_figure,
     save_figure,
 )
+from rbcflow.study.grid_error import draw_note, grid_errors, panel_note
 from rbcflow.study.markdown import md_table
 
 # The loads of the paper's Fig. 1 and videos, in SI (N for stretching, 1/s for the flows).
@@ -169,6 +170,7 @@ def fig_phi(st: Study) -> FigureResult:
     for ax, s in zip(axes[0][:3], SETUPS, strict=True):
         _phi_panel(ax, st, s, r)
     ax = axes[0][3]
+    draw_note(ax, panel_note(grid_errors(st), "D_av", SETUPS))
     markers = {"stretch": "o", "shear": "s", "fourroll": "^"}
     rows = []
     hollow = 0

@@ -20,6 +20,7 @@ from rbcflow.study.figures.style import (
     ratio_reference,
     save_figure,
 )
+from rbcflow.study.grid_error import draw_note, grid_errors, panel_note
 from rbcflow.study.markdown import md_table
 
 QS = (("t_L", r"$t_L$ [s]"), ("t_R", r"$t_R$ [s]"), ("t_ratio", r"$\tilde t = t_L/t_R$"))
@@ -46,11 +47,13 @@ def fig_ks(st: Study) -> FigureResult:
     colours = {ks: KS_COLOURS[i % len(KS_COLOURS)] for i, ks in enumerate(kss)}
     fig, axes = new_figure(len(QS), len(setups))
     rows, labels, hollow = [], [], 0
+    errors = grid_errors(st)  # measured at the default kS: the scale of the others' error
     for j, s in enumerate(setups):
         ds = d[d["setup"] == s]
         xlabel, fac = load_axis(s)
         for i, (q, ylabel) in enumerate(QS):
             ax = axes[i, j]
+            draw_note(ax, panel_note(errors, q, (s,)))
             for ks, g in ds.groupby("kS"):
                 lab = ks_label(float(ks)) if i == 0 else None
                 ok = is_ok(g)

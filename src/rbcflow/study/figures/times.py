@@ -25,6 +25,7 @@ from rbcflow.study.figures.style import (
     ratio_reference,
     save_figure,
 )
+from rbcflow.study.grid_error import draw_note, grid_errors, panel_note
 from rbcflow.study.markdown import md_table
 
 MARKERS = {"stretch": ("o", "-"), "shear": ("s", "--"), "fourroll": ("^", ":")}
@@ -48,7 +49,9 @@ def fig_times_sigma(st: Study) -> FigureResult:
         return r
     fig, axes = new_figure(1, 3, 4.2, 3.6)
     hollow, series = 0, []
+    errors, notes = grid_errors(st), {}
     for ax, (q, ylabel) in zip(axes[0], TIME_QS, strict=True):
+        notes[q] = draw_note(ax, panel_note(errors, q, SETUPS))
         for s in SETUPS:
             marker, ls = MARKERS[s]
             for mu, g in by_mu(d[d["setup"] == s]):
@@ -73,7 +76,8 @@ def fig_times_sigma(st: Study) -> FigureResult:
     axes[0, 2].legend(
         handles=[Line2D([], [], color="0.4", ls=":", label=r"$\tilde t$ = 1")], fontsize=6
     )
-    r.data = {"panels": [q for q, _ in TIME_QS], "hollow": hollow, "series": series}
+    r.data = {"panels": [q for q, _ in TIME_QS], "hollow": hollow, "series": series,
+              "grid_notes": notes}  # fmt: skip
     r.lines = [ERR_NOTE, "", *_time_rows(d, "sigma_Pa", lambda s: (r"sigma [Pa]", 1.0))]
     r.files = save_figure(fig, st.figdir, r.name)
     return r
@@ -106,11 +110,13 @@ def times_grid(st: Study, name: str, title: str, xkey: str) -> FigureResult:
         return r
     fig, axes = new_figure(3, 3)
     hollow = 0
+    errors, notes = grid_errors(st), {}
     for j, s in enumerate(SETUPS):
         ds = d[d["setup"] == s]
         xlabel, factor = (r"$\sigma$ [Pa]", 1.0) if xkey == "sigma_Pa" else load_axis(s)
         for i, (q, ylabel) in enumerate(TIME_QS):
             ax = axes[i, j]
+            notes[f"{s}/{q}"] = draw_note(ax, panel_note(errors, q, (s,)))
             for mu, g in by_mu(ds):
                 lab = mu_label(mu) if i == 0 else None
                 ok = is_ok(g)
@@ -127,7 +133,7 @@ def times_grid(st: Study, name: str, title: str, xkey: str) -> FigureResult:
                 ax.set_title(LABEL[s])
                 if len(ds):
                     ax.legend(fontsize=6)
-    r.data = {"hollow": hollow}
+    r.data = {"hollow": hollow, "grid_notes": notes}
     axis = (lambda s: (r"sigma [Pa]", 1.0)) if xkey == "sigma_Pa" else load_axis
     r.lines = [ERR_NOTE, "", *_time_rows(d, xkey, axis)]
     r.files = save_figure(fig, st.figdir, r.name)

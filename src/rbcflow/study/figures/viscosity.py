@@ -20,6 +20,7 @@ from rbcflow.study.figures.style import (
     new_figure,
     save_figure,
 )
+from rbcflow.study.grid_error import draw_note, grid_errors, panel_note
 from rbcflow.study.markdown import md_table
 
 
@@ -96,9 +97,11 @@ def fig_mu(st: Study, fits: list[dict[str, Any]]) -> FigureResult:
     fig, axes = new_figure(2, 3)
     colours = dict(zip(FIG5_SIGMA, ("tab:blue", "tab:orange", "tab:green"), strict=True))
     hollow = 0
+    errors = grid_errors(st)
     for j, s in enumerate(SETUPS):
         for i, q in enumerate(("t_L", "t_R")):
             ax = axes[i, j]
+            draw_note(ax, panel_note(errors, q, (s,)))
             for sig in FIG5_SIGMA:
                 g = d[(d["setup"] == s) & close_to(d["sigma_Pa"], sig)]
                 if not len(g):
