@@ -1,6 +1,7 @@
 """The pre-run step estimate against measured runs (issue 25; docs/study.md, "What a point costs").
 
     python benchmarks/cost_model.py                 # the committed study, docs/results/results.csv
+    python benchmarks/cost_model.py --earlier       # the earlier quick study (R = 5, fixed a)
     python benchmarks/cost_model.py RUN_DIR ...     # finished runs (their summary.json)
 
 For each point: the measured steps, the estimate of rbcflow.driver.cost.estimate_run for the same
@@ -21,15 +22,18 @@ from rbcflow.config.reading import load_config
 from rbcflow.driver.cost import estimate_run
 
 ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = ROOT / "docs" / "results" / "results.csv"  # examples/paper-r8.toml, adaptive a
+# the quick study committed before it (examples/paper-quick.toml as it then was: R = 5, fixed a)
+EARLIER = ROOT / "benchmarks" / "data" / "paper-quick-r5-fixed-a.csv"
 
 
-def committed_points() -> list[tuple[str, object, int]]:
-    """(label, config, measured steps) of the committed study (examples/paper-quick.toml as it
-    was run: fixed a; tests/driver/test_duration.py checks the model on them too)."""
-    # the protocol limits of examples/paper-quick.toml: 1 s, and 0.12 s and 0.04 s at the
-    # ten and thirty times stiffer kS of its Fig. 5 points
+def committed_points(table: Path = COMMITTED) -> list[tuple[str, object, int]]:
+    """(label, config, measured steps) of a committed study's table (tests/driver/
+    test_duration.py checks the model on them too)."""
+    # the protocol limits of both studies: 1 s, and 0.12 s and 0.04 s at the ten and thirty
+    # times stiffer kS of their Fig. 6 points
     out = []
-    with open(ROOT / "docs" / "results" / "results.csv", newline="") as fh:
+    with open(table, newline="") as fh:
         for r in csv.DictReader(fh):
             if not r["steps"]:
                 continue
@@ -41,7 +45,7 @@ def committed_points() -> list[tuple[str, object, int]]:
                 f"numerics.mesh_frequency={int(float(r['mesh_frequency']))}",
                 f'cell.mu_m="{r["mu_m"]} N s/m"',
                 f'cell.kS="{r["kS"]} N/m"',
-                f"numerics.time_acceleration={r['time_acceleration']}",
+                f"numerics.time_acceleration={r['time_acceleration'] or 'auto'}",
                 f'protocol.max_load_time="{limit}"',
                 f'protocol.max_relax_time="{limit}"',
                 f'load.strength="{r["load"]} {unit}"',
@@ -61,7 +65,11 @@ def _from_runs(dirs: list[str]) -> list[tuple[str, object, int]]:
 
 
 def main() -> None:
-    points = _from_runs(sys.argv[1:]) if len(sys.argv) > 1 else committed_points()
+    args = sys.argv[1:]
+    if args == ["--earlier"]:
+        points = committed_points(EARLIER)
+    else:
+        points = _from_runs(args) if args else committed_points()
     print("| point | a | measured steps | estimated | estimate / measured |")
     print("|---|---|---|---|---|")
     outside = 0

@@ -1,5 +1,5 @@
 """The pre-run model of a run's phases and steps (rbcflow.driver.duration, rbcflow.driver.cost)
-against measured runs: the committed study, and an adaptive run replayed through the controller."""
+against measured runs: the committed studies and an adaptive run replayed through the controller."""
 
 from __future__ import annotations
 
@@ -32,18 +32,23 @@ EXAMPLES = ROOT / "examples"
 PACKAGE_ROOT = Path(rbcflow.__file__).resolve().parents[1]
 
 
-def _committed_points() -> list[tuple[str, object, int]]:
-    """The committed study's points with their measured steps, read as
-    benchmarks/cost_model.py reads them (one reader for the benchmark and the test)."""
+def _cost_model():
+    """benchmarks/cost_model.py, the one reader of the committed studies' tables."""
     spec = importlib.util.spec_from_file_location(
         "cost_model", ROOT / "benchmarks" / "cost_model.py"
     )
     module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
     spec.loader.exec_module(module)  # type: ignore[union-attr]
-    return module.committed_points()
+    return module
 
 
-def test_the_estimate_holds_on_the_committed_study() -> None:
+def _committed_points() -> list[tuple[str, object, int]]:
+    """The earlier quick study's points (R = 5, fixed a) with their measured steps."""
+    module = _cost_model()
+    return module.committed_points(module.EARLIER)
+
+
+def test_the_estimate_holds_on_the_earlier_quick_study() -> None:
     """66 of the 69 measured points within a factor 1.5. The three outside are the points
     issue 27 names as broken: the four-roll cell drifting off its saddle (10 1/s at mu_m =
     3.18e-7, a stalled relaxation: 0.52; 120 1/s at 6.4e-8: 0.65) and the degenerate shear at
