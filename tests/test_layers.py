@@ -47,7 +47,7 @@ def test_the_package_keeps_its_layers_and_has_no_circle() -> None:
     res = _lint(PACKAGE)
     print(res.stdout[-1500:])
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "Contracts: 3 kept, 0 broken." in res.stdout
+    assert "Contracts: 4 kept, 0 broken." in res.stdout
 
 
 def test_a_planted_upward_import_is_caught(tmp_path: Path) -> None:

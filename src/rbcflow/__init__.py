@@ -4,9 +4,9 @@ Implements Guglietta, Behr, Falcucci & Sbragaglia, "Loading and relaxation dynam
 blood cell", Soft Matter 17 (2021) 5978, with the corrections of docs/model.md.
 
 The Python API (docs/api.md): `run` one loading/relaxation simulation, `load_config`, `sweep`
-a parametric study, `report` its figures. Every import inside is lazy, so ``import rbcflow``
-stays fast. Values go in as SI numbers or strings with a unit ("35 pN") and come out as SI
-floats.
+a parametric study, `report` its figures, `calibrate` membrane parameters against a
+measurement. Every import inside is lazy, so ``import rbcflow`` stays fast. Values go in as SI
+numbers or strings with a unit ("35 pN") and come out as SI floats.
 
 Examples
 --------
@@ -25,13 +25,16 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rbcflow._version import __version__
+from rbcflow.calibration.api import calibrate  # its body in the subpackage (docs/calibration.md)
 
 if TYPE_CHECKING:
     import pandas as pd
 
     from rbcflow.config import RunConfig
 
-__all__ = ["RunResult", "__version__", "load_config", "plan", "report", "run", "sweep"]
+__all__ = [
+    "RunResult", "__version__", "calibrate", "load_config", "plan", "report", "run", "sweep"
+]  # fmt: skip
 
 
 def _override_text(value: Any) -> str:

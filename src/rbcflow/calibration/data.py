@@ -88,8 +88,12 @@ class Dataset:
         return [o.label for o in self.observations]
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "loads": list(self.loads), "source": self.source,
-                "observations": [vars(o) for o in self.observations]}  # fmt: skip
+        return {
+            "kind": self.kind,
+            "loads": list(self.loads),
+            "source": self.source,
+            "observations": [vars(o) for o in self.observations],
+        }
 
 
 def _number(text: str, where: str, column: str, source: str) -> float:
@@ -105,11 +109,15 @@ def _number(text: str, where: str, column: str, source: str) -> float:
 def read_csv(path: Path, required: tuple[str, ...], setting: str, source: str) -> list[dict]:
     """The rows of a CSV with a header (lines starting with # are comments)."""
     try:
-        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines()
-                 if ln.strip() and not ln.lstrip().startswith("#")]  # fmt: skip
+        lines = [
+            ln
+            for ln in path.read_text(encoding="utf-8").splitlines()
+            if ln.strip() and not ln.lstrip().startswith("#")
+        ]
     except OSError as exc:
-        raise ConfigError(setting, os.fspath(path), f"cannot be read ({exc.strerror})",
-                          source) from None  # fmt: skip
+        raise ConfigError(
+            setting, os.fspath(path), f"cannot be read ({exc.strerror})", source
+        ) from None
     except UnicodeDecodeError:
         raise ConfigError(setting, os.fspath(path), "is not UTF-8 text", source) from None
     if not lines:
@@ -118,9 +126,14 @@ def read_csv(path: Path, required: tuple[str, ...], setting: str, source: str) -
     header = [h.strip() for h in reader.fieldnames or []]
     missing = [c for c in required if c not in header]
     if missing:
-        raise ConfigError(setting, os.fspath(path), f"missing column(s) {', '.join(missing)} "
-                          f"(this kind needs {', '.join(required)}; it has "
-                          f"{', '.join(header) or 'none'})", source)  # fmt: skip
+        raise ConfigError(
+            setting,
+            os.fspath(path),
+            f"missing column(s) {', '.join(missing)} "
+            f"(this kind needs {', '.join(required)}; it has "
+            f"{', '.join(header) or 'none'})",
+            source,
+        )
     rows = [{(k or "").strip(): (v or "").strip() for k, v in r.items()} for r in reader]
     if not rows:
         raise ConfigError(setting, os.fspath(path), "has a header but no data rows", source)
@@ -154,11 +167,16 @@ def _diameters(row: dict, where: str, source: str, ordered: bool) -> tuple[float
     b = _number(row["transverse_um"], where, "transverse_um", source)
     for col, v in (("axial_um", a), ("transverse_um", b)):
         if not 0 < v <= MAX_DIAMETER_UM:
-            raise ConfigError(f"{where}: {col}", v, f"a diameter must be in (0, "
-                              f"{MAX_DIAMETER_UM:g}] um", source)  # fmt: skip
+            raise ConfigError(
+                f"{where}: {col}", v, f"a diameter must be in (0, {MAX_DIAMETER_UM:g}] um", source
+            )
     if ordered and a < b:
-        raise ConfigError(f"{where}: axial_um", a, f"below transverse_um = {b:g}: stretching "
-                          "makes the axial diameter the larger one", source)  # fmt: skip
+        raise ConfigError(
+            f"{where}: axial_um",
+            a,
+            f"below transverse_um = {b:g}: stretching makes the axial diameter the larger one",
+            source,
+        )
     return a, b
 
 
@@ -174,8 +192,12 @@ def static_stretch(path: Path, sd: Any, source: str) -> Dataset:
         where = f"{path.name} row {i + 1}"
         f = _number(row["force_pN"], where, "force_pN", source)
         if not 0 < f <= hi:
-            raise ConfigError(f"{where}: force_pN", f, f"must be in (0, {hi:g}] pN (the range "
-                              "of load.strength for stretch)", source)  # fmt: skip
+            raise ConfigError(
+                f"{where}: force_pN",
+                f,
+                f"must be in (0, {hi:g}] pN (the range of load.strength for stretch)",
+                source,
+            )
         a, b = _diameters(row, where, source, ordered=True)
         if f * 1e-12 not in loads:
             loads.append(f * 1e-12)
@@ -202,15 +224,20 @@ def dynamics(path: Path, load: float, sd: Any, ordered: bool, source: str) -> Da
             raise ConfigError(f"{where}: phase", phase, "one of loading, relaxation", source)
         t = _number(row["time_s"], where, "time_s", source)
         if t < 0 or (phase in last and not t > last[phase]):
-            raise ConfigError(f"{where}: time_s", t, f"must be >= 0 and increase within the "
-                              f"{phase} (previous {last.get(phase, 0):g} s)", source)  # fmt: skip
+            raise ConfigError(
+                f"{where}: time_s",
+                t,
+                f"must be >= 0 and increase within the {phase} (previous {last.get(phase, 0):g} s)",
+                source,
+            )
         last[phase] = t
         if use_d:
             d = _number(row["D"], where, "D", source)
             if not 0 <= d < 1:
                 raise ConfigError(f"{where}: D", d, "a Taylor deformation is in [0, 1)", source)
-            obs.append(Observation("D", 0, d, _sd(row, "D_sd", fallback, where, source), i,
-                                   t, phase))  # fmt: skip
+            obs.append(
+                Observation("D", 0, d, _sd(row, "D_sd", fallback, where, source), i, t, phase)
+            )
             continue
         a, b = _diameters(row, where, source, ordered)
         for q, v in (("axial_um", a), ("transverse_um", b)):
@@ -245,13 +272,18 @@ def _value_sd(name: str, spec: Any, source: str) -> tuple[float, float]:
 def times(values: Any, load: float, source: str) -> Dataset:
     """Summary numbers of one run at ``load``: ``{t_R = ["4 ms", "0.4 ms"], ...}``."""
     if not isinstance(values, Mapping) or not values:
-        raise ConfigError("data.values", values, "expected a table of t_L, t_R, D_av: "
-                          "name = [value, sd] with units", source)  # fmt: skip
+        raise ConfigError(
+            "data.values",
+            values,
+            "expected a table of t_L, t_R, D_av: name = [value, sd] with units",
+            source,
+        )
     obs = []
     for i, (name, spec) in enumerate(values.items()):
         if name not in TIME_VALUES:
-            raise ConfigError(f"data.values.{name}", spec,
-                              f"unknown (allowed: {', '.join(TIME_VALUES)})", source)
+            raise ConfigError(
+                f"data.values.{name}", spec, f"unknown (allowed: {', '.join(TIME_VALUES)})", source
+            )
         v, s = _value_sd(name, spec, source)
         obs.append(Observation(name, 0, v, s, i))
     return Dataset("times", (load,), tuple(obs), source)

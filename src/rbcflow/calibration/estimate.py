@@ -117,8 +117,15 @@ def fit_surrogate(
 
     best = None
     for u0 in starts:
-        res = least_squares(fun, np.clip(u0, 0, 1), bounds=(0.0, 1.0), x_scale=1.0,
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12)  # fmt: skip
+        res = least_squares(
+            fun,
+            np.clip(u0, 0, 1),
+            bounds=(0.0, 1.0),
+            x_scale=1.0,
+            xtol=1e-12,
+            ftol=1e-12,
+            gtol=1e-12,
+        )
         if best is None or res.cost < best.cost:
             best = res
     assert best is not None
@@ -175,17 +182,22 @@ def run_estimate(space: Space, data: Dataset, store: Store, method: Any) -> Resu
         new_fit = fit_surrogate(space, sur, data, [fit.u, *_starts(space, sur, data)], all_rows)
         move = np.log10([new_fit.params[p] / fit.params[p] for p in space.keys])
         sd = new_fit.total_sd()
-        result.steps.append(Step(new.params, list(before - np.asarray(new.values)),
-                                 list(move), list(sd)))  # fmt: skip
+        result.steps.append(
+            Step(new.params, list(before - np.asarray(new.values)), list(move), list(sd))
+        )
         fit = new_fit
         if should_stop(move, sd, fit.intervals.identifiable):
             result.converged = True
-            result.stop_reason = (f"after {k} direct simulation(s) the estimate moved less than "
-                                  "its 1-sigma uncertainty")  # fmt: skip
+            result.stop_reason = (
+                f"after {k} direct simulation(s) the estimate moved less than "
+                "its 1-sigma uncertainty"
+            )
             break
     else:
-        result.stop_reason = (f"stopped at method.max_iterations = {method.max_iterations}: the "
-                              "estimate still moved more than its 1-sigma uncertainty")
+        result.stop_reason = (
+            f"stopped at method.max_iterations = {method.max_iterations}: the "
+            "estimate still moved more than its 1-sigma uncertainty"
+        )
     if method.check_weakest:
         result.weakest = check_weakest(space, data, store, fit)
     result.fit, result.evaluations, result.model_calls = fit, store.evaluations, store.model_calls
@@ -228,9 +240,15 @@ def check_weakest(space: Space, data: Dataset, store: Store, fit: Fit) -> dict[s
     x = np.log10([fit.params[k] for k in space.keys])
     fit.jacobian = jac2
     fit.intervals = iv.compute(space.keys, x, jac2, fit.residuals, data.sd_given, decades)
-    return {"params": new.params, "from": base.params, "direction": v.tolist(),
-            "step_log10": step, "slope_surrogate": float(np.linalg.norm(jac @ v)),
-            "slope_direct": float(np.linalg.norm(slope)), "used": True}  # fmt: skip
+    return {
+        "params": new.params,
+        "from": base.params,
+        "direction": v.tolist(),
+        "step_log10": step,
+        "slope_surrogate": float(np.linalg.norm(jac @ v)),
+        "slope_direct": float(np.linalg.norm(slope)),
+        "used": True,
+    }
 
 
 def bootstrap(space: Space, sur: Surrogate, data: Dataset, fit: Fit, n: int, seed: int) -> dict:

@@ -76,11 +76,16 @@ class Method:
                 values[key] = value
                 continue
             if key not in lows:
-                raise ConfigError(f"method.{key}", value,
-                                  f"unknown (allowed: {', '.join(lows)}, check_weakest)", source)
+                raise ConfigError(
+                    f"method.{key}",
+                    value,
+                    f"unknown (allowed: {', '.join(lows)}, check_weakest)",
+                    source,
+                )
             if isinstance(value, bool) or not isinstance(value, int) or value < lows[key]:
-                raise ConfigError(f"method.{key}", value, f"must be an integer >= {lows[key]}",
-                                  source)
+                raise ConfigError(
+                    f"method.{key}", value, f"must be an integer >= {lows[key]}", source
+                )
             values[key] = value
         return cls(**values)
 
@@ -152,8 +157,9 @@ def _load(data: Mapping[str, Any], raw: Mapping[str, Any], setup: str, source: s
     value = data.get("load", raw.get("load", {}).get("strength"))
     setting = "data.load" if "load" in data else "load.strength"
     if value is None:
-        raise ConfigError("data.load", None, f"required: {what} of the measurement ({unit})",
-                          source)
+        raise ConfigError(
+            "data.load", None, f"required: {what} of the measurement ({unit})", source
+        )
     try:
         load = parse_quantity(value, unit, f"{what} ({'a force' if unit == 'N' else 'a rate'})")
     except QuantityError as exc:
@@ -169,14 +175,19 @@ def read_data(table: Any, raw: Mapping[str, Any], setup: str, root: Path, source
         raise ConfigError("data", table, "expected a table [data] with kind and file", source)
     for key in table:
         if key not in DATA_KEYS:
-            raise ConfigError(f"data.{key}", table[key],
-                              f"unknown (allowed: {', '.join(DATA_KEYS)})", source)
+            raise ConfigError(
+                f"data.{key}", table[key], f"unknown (allowed: {', '.join(DATA_KEYS)})", source
+            )
     kind = table.get("kind")
     if kind not in KINDS:
         raise ConfigError("data.kind", kind, f"one of {', '.join(KINDS)}", source)
     if kind == "static_stretch" and setup != "stretch":
-        raise ConfigError("data.kind", kind, f"force data need setup = 'stretch' (the "
-                          f"configuration's setup is {setup!r}, a flow)", source)
+        raise ConfigError(
+            "data.kind",
+            kind,
+            f"force data need setup = 'stretch' (the configuration's setup is {setup!r}, a flow)",
+            source,
+        )
     if kind == "times":
         return times(table.get("values"), _load(table, raw, setup, source), source)
     name = table.get("file")
@@ -187,8 +198,12 @@ def read_data(table: Any, raw: Mapping[str, Any], setup: str, root: Path, source
         raise ConfigError("data.file", name, f"no such file ({path})", source)
     if kind == "static_stretch":
         if "load" in table:
-            raise ConfigError("data.load", table["load"], "a stretching curve gives its forces "
-                              "in the CSV's force_pN column", source)
+            raise ConfigError(
+                "data.load",
+                table["load"],
+                "a stretching curve gives its forces in the CSV's force_pN column",
+                source,
+            )
         return static_stretch(path, table.get("sd"), source)
     load = _load(table, raw, setup, source)
     return dynamics(path, load, table.get("sd"), setup == "stretch", source)
@@ -229,15 +244,21 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     setup = str(setup)
     estimate = _table(data, "estimate", source)
     if not estimate:
-        raise ConfigError("estimate", None, f"name at least one parameter with bounds "
-                          f"({', '.join(ESTIMABLE)})", source)
-    first = parse_config({**raw, "load": {**raw.get("load", {}), "strength": _any_load(setup)}},
-                         source)  # the base's values of the estimated keys
+        raise ConfigError(
+            "estimate",
+            None,
+            f"name at least one parameter with bounds ({', '.join(ESTIMABLE)})",
+            source,
+        )
+    first = parse_config(
+        {**raw, "load": {**raw.get("load", {}), "strength": _any_load(setup)}}, source
+    )  # the base's values of the estimated keys
     params: list[Parameter] = []
     for key, spec in estimate.items():
         if key in fixed:
-            raise ConfigError(f"estimate.{key}", spec, "also held in [fixed]: estimate it or "
-                              "hold it", source)
+            raise ConfigError(
+                f"estimate.{key}", spec, "also held in [fixed]: estimate it or hold it", source
+            )
         base_value = getattr(first.cell, key.split(".", 1)[1]) if key in ESTIMABLE else None
         params.append(check_parameter(key, spec, base_value, source))
     space = Space(tuple(params))
@@ -248,8 +269,9 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ConfigError("name", name, "expected a string", source)
-    return Experiment(name, source, root, base, raw, setup, dataset, space, fixed, method,
-                      cfg.to_dict())
+    return Experiment(
+        name, source, root, base, raw, setup, dataset, space, fixed, method, cfg.to_dict()
+    )
 
 
 def _any_load(setup: str) -> float:
@@ -260,9 +282,18 @@ def _check_count(dataset: Dataset, space: Space, source: str) -> None:
     n, p = len(dataset.observations), space.dim
     if n < p or (not dataset.sd_given and n <= p):
         need = "more values than parameters" if not dataset.sd_given else "as many as"
-        raise ConfigError("data", f"{n} value(s)", f"{p} parameter(s) need {need} "
-                          "(without the data's sd its scatter is estimated from the residuals)",
-                          source)
+        raise ConfigError(
+            "data",
+            f"{n} value(s)",
+            f"{p} parameter(s) need {need} "
+            "(without the data's sd its scatter is estimated from the residuals)",
+            source,
+        )
     if any(math.isnan(s) for s in dataset.sd) and not all(math.isnan(s) for s in dataset.sd):
-        raise ConfigError("data.sd", None, "some values have an sd and some not: give every "
-                          "value one (a column, or [data] sd) or none", source)
+        raise ConfigError(
+            "data.sd",
+            None,
+            "some values have an sd and some not: give every "
+            "value one (a column, or [data] sd) or none",
+            source,
+        )

@@ -63,8 +63,13 @@ def _combination(keys: tuple[str, ...], v: np.ndarray, x: np.ndarray, sd: float)
     terms = [(k, float(c)) for k, c in zip(keys, w, strict=True) if abs(c) > 1e-3]
     text = " * ".join(f"{k}^{c:.3g}" if abs(c - 1) > 1e-3 else k for k, c in terms)
     value = float(np.dot(w, x))
-    return {"combination": text, "powers": dict(terms), "log10_value": value,
-            "value": 10.0**value, "sd_log10": sd / abs(v[j])}  # fmt: skip
+    return {
+        "combination": text,
+        "powers": dict(terms),
+        "log10_value": value,
+        "value": 10.0**value,
+        "sd_log10": sd / abs(v[j]),
+    }
 
 
 def compute(
@@ -92,8 +97,9 @@ def compute(
     identifiable = [bool(not np.any(free & (np.abs(vt[:, i]) > INVOLVED))) for i in range(p)]
     cond = float(smax / s[-1]) if len(s) and s[-1] > 0 else math.inf
     chi2 = rss / dof if (sd_given and dof > 0) else math.nan
-    out = Intervals(keys, x, None, [], [], [], identifiable, scale=scale, chi2_dof=chi2,
-                    condition=cond)  # fmt: skip
+    out = Intervals(
+        keys, x, None, [], [], [], identifiable, scale=scale, chi2_dof=chi2, condition=cond
+    )
     if not np.any(free):
         cov = (vt.T * sd_dir**2) @ vt
         out.cov = cov
@@ -109,8 +115,9 @@ def compute(
         out.lo95.append(10.0 ** (x[i] - Z95 * sd))
         out.hi95.append(10.0 ** (x[i] + Z95 * sd))
     if np.any(free):
-        out.combinations = [_combination(keys, vt[k], x, float(sd_dir[k]))
-                            for k in range(len(s)) if not free[k]]  # fmt: skip
+        out.combinations = [
+            _combination(keys, vt[k], x, float(sd_dir[k])) for k in range(len(s)) if not free[k]
+        ]
         out.message = _message(keys, identifiable, out.combinations, vt, free, sd_dir, cond)
     return out
 
@@ -118,14 +125,21 @@ def compute(
 def _message(keys, identifiable, combos, vt, free, sd_dir, cond) -> str:
     bad = [k for k, ok in zip(keys, identifiable, strict=True) if not ok]
     what = " and ".join(bad)
-    head = (f"{what} {'is' if len(bad) == 1 else 'are'} not "
-            f"{'identifiable' if len(bad) == 1 else 'separately identifiable'} from these data")
-    spreads = ", ".join("unbounded" if not np.isfinite(sd) else f"{sd:.3g} decades"
-                        for sd, f in zip(sd_dir, free, strict=True) if f)  # fmt: skip
+    head = (
+        f"{what} {'is' if len(bad) == 1 else 'are'} not "
+        f"{'identifiable' if len(bad) == 1 else 'separately identifiable'} from these data"
+    )
+    spreads = ", ".join(
+        "unbounded" if not np.isfinite(sd) else f"{sd:.3g} decades"
+        for sd, f in zip(sd_dir, free, strict=True)
+        if f
+    )
     tail = f" (the Jacobian's condition number is {cond:.3g}; 1-sigma along the free direction: "
     tail += f"{spreads}, wider than the bounds)"
     if combos:
-        only = "; ".join(f"{c['combination']} = {c['value']:.4g} (sd {c['sd_log10']:.3g} "
-                         "in log10)" for c in combos)  # fmt: skip
+        only = "; ".join(
+            f"{c['combination']} = {c['value']:.4g} (sd {c['sd_log10']:.3g} in log10)"
+            for c in combos
+        )
         return f"{head}: only {only} is identified{tail}"
     return f"{head}: they do not change the observables within the bounds{tail}"

@@ -59,8 +59,13 @@ class Parameter:
         return math.log10(self.hi / self.lo)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"key": self.key, "unit": self.unit, "lo": self.lo, "hi": self.hi,
-                "start": self.start}  # fmt: skip
+        return {
+            "key": self.key,
+            "unit": self.unit,
+            "lo": self.lo,
+            "hi": self.hi,
+            "start": self.start,
+        }
 
 
 def check_parameter(key: str, spec: Any, base_value: float | None, source: str) -> Parameter:
@@ -77,27 +82,40 @@ def check_parameter(key: str, spec: Any, base_value: float | None, source: str) 
     if isinstance(spec, Mapping):
         unknown = set(spec) - {"min", "max", "start"}
         if unknown or "min" not in spec or "max" not in spec:
-            raise ConfigError(where, dict(spec), "expected {min = ..., max = ..., start = ...} "
-                              "(start optional)", source)  # fmt: skip
+            raise ConfigError(
+                where,
+                dict(spec),
+                "expected {min = ..., max = ..., start = ...} (start optional)",
+                source,
+            )
         lo_v, hi_v, start_given = spec["min"], spec["max"], spec.get("start")
     elif isinstance(spec, Sequence) and not isinstance(spec, str) and len(spec) == 2:
         lo_v, hi_v = spec
     else:
-        raise ConfigError(where, spec, "expected bounds [min, max] with units, e.g. "
-                          "['2e-6 N/m', '2e-5 N/m']", source)  # fmt: skip
+        raise ConfigError(
+            where,
+            spec,
+            "expected bounds [min, max] with units, e.g. ['2e-6 N/m', '2e-5 N/m']",
+            source,
+        )
     lo = quantity(lo_v, key, f"{where}.min", source)
     hi = quantity(hi_v, key, f"{where}.max", source)
     section, name = key.split(".", 1)
     schema = SCHEMA[section][name]
     unit = schema.unit
     if not lo > 0:
-        raise ConfigError(f"{where}.min", lo_v, f"must be > 0 {unit} (the design is in log "
-                          "space)", source)  # fmt: skip
+        raise ConfigError(
+            f"{where}.min", lo_v, f"must be > 0 {unit} (the design is in log space)", source
+        )
     if not hi > lo:
         raise ConfigError(f"{where}.max", hi_v, f"must be above min = {lo:g} {unit}", source)
     if schema.hi is not None and hi > schema.hi:
-        raise ConfigError(f"{where}.max", hi_v, f"must be <= {schema.hi:g} {unit} (the "
-                          f"configuration's range of {key})", source)  # fmt: skip
+        raise ConfigError(
+            f"{where}.max",
+            hi_v,
+            f"must be <= {schema.hi:g} {unit} (the configuration's range of {key})",
+            source,
+        )
     if start_given is not None:
         start = quantity(start_given, key, f"{where}.start", source)
         what, shown = "start", start_given

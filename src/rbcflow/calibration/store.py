@@ -59,11 +59,15 @@ class Store:
                 raw = json.loads(self.path.read_text(encoding="utf-8"))
                 self.evaluations = [Evaluation(**e) for e in raw["evaluations"]]
             except (OSError, ValueError, KeyError, TypeError) as exc:
-                raise ConfigError("--out", os.fspath(self.path.parent),
-                                  f"unreadable {STORE_FILE} ({exc})") from None  # fmt: skip
+                raise ConfigError(
+                    "--out", os.fspath(self.path.parent), f"unreadable {STORE_FILE} ({exc})"
+                ) from None
             if any(len(e.values) != n_values for e in self.evaluations):
-                raise ConfigError("--out", os.fspath(self.path.parent), f"its {STORE_FILE} "
-                                  "holds another experiment's data: use a new --out")  # fmt: skip
+                raise ConfigError(
+                    "--out",
+                    os.fspath(self.path.parent),
+                    f"its {STORE_FILE} holds another experiment's data: use a new --out",
+                )
 
     def find(self, params: Mapping[str, float]) -> Evaluation | None:
         return next((e for e in self.evaluations if _same(e.params, params)), None)

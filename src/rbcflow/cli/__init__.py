@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "mesh": ("rbcflow.cli.mesh", "write the red blood cell rest-shape mesh (VTK PolyData)"),
     "sweep": ("rbcflow.cli.sweep", "run a parametric study (many runs, locally or on Dask)"),
     "report": ("rbcflow.cli.report", "the study's figures and results.md from a sweep's table"),
+    "calibrate": ("rbcflow.cli.calibrate", "estimate kS, mu_m from a measurement (simulations)"),
 }
 VALIDATE: dict[str, tuple[str, str]] = {
     "fluid": ("rbcflow.validation.fluid", "lattice-Boltzmann core against analytic flows"),
