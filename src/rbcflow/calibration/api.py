@@ -89,6 +89,8 @@ def run_calibration(
     from rbcflow.study.coordinator import SweepOptions
 
     path = Path(out).resolve()
+    if model is None:
+        design_plan(exp)  # every run of the design through the run's own checks, first
     prepare_out(path, exp)
     if model is None:
         opts = options or SweepOptions(max_retries=1, echo=echo)

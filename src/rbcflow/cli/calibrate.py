@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import argparse
 
+from rbcflow.config import load_unit
 from rbcflow.errors import ConfigError
+from rbcflow.formatting import load_strength
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -73,8 +75,9 @@ def print_plan(exp, workers: int | None) -> None:
         values = ", ".join(
             f"{k.split('.')[-1]} {p.config['cell'][k.split('.')[-1]]:.4g}" for k in keys
         )
+        load = load_strength(p.config["load"]["strength"], load_unit(exp.setup))
         print(
-            f"{p.name}: {values}, load {p.config['load']['strength']:.4g}, "
+            f"{p.name}: {values}, load {load}, "
             f"~{p.est_steps:,} steps, ~{p.est_core_s / 3600:.3g} core-h"
         )
     per_set = table.attrs["est_core_h"] / max(1, sets)
