@@ -50,7 +50,9 @@ def test_dynamics_and_times_files_parse(tmp_path: Path) -> None:
     data = '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"\nsd = 0.005'
     est = '[estimate]\n"cell.kS" = ["2e-6 N/m", "2e-5 N/m"]\n"cell.mu_m" = ["1e-8 N s/m", "1e-6 N s/m"]'
     exp = load_experiment(_write(tmp_path, csv, data=data, estimate=est, fixed=""))
-    assert exp.data.loads == (35e-12,) and [o.phase for o in exp.data.observations][2] == "relaxation"
+    assert (
+        exp.data.loads == (35e-12,) and [o.phase for o in exp.data.observations][2] == "relaxation"
+    )
     assert exp.space.keys == ("cell.kS", "cell.mu_m")
     # mu_m's base value is 0, outside log bounds: the start defaults to... a given start is needed
     times = '[data]\nkind = "times"\nload = "35 pN"\n[data.values]\nt_R = ["4 ms", "0.4 ms"]\n'

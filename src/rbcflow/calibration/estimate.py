@@ -142,7 +142,7 @@ def fit_surrogate(
     return Fit(u, space.from_unit(u), sur(u), fun(u), ints, jac, sur_sd, edge)
 
 
-def _surrogate(evals: list[Evaluation], space: Space) -> tuple[Surrogate, np.ndarray]:
+def _surrogate(evals: list[Evaluation], space: Space) -> Surrogate:
     ok = [e for e in evals if np.all(np.isfinite(e.values))]
     if len(ok) < space.dim + 1:
         raise CalibrationError(
@@ -151,7 +151,7 @@ def _surrogate(evals: list[Evaluation], space: Space) -> tuple[Surrogate, np.nda
             "logs under OUT/runs/"
         )
     u = np.array([space.to_unit(e.params) for e in ok])
-    return Surrogate.build(u, np.array([e.values for e in ok])), u
+    return Surrogate.build(u, np.array([e.values for e in ok]))
 
 
 def _starts(space: Space, sur: Surrogate, data: Dataset, k: int = 3) -> list[np.ndarray]:
@@ -168,45 +168,51 @@ def should_stop(move: np.ndarray, sd: np.ndarray, identifiable: list[bool]) -> b
 
 
 def run_estimate(space: Space, data: Dataset, store: Store, method: Any) -> Result:
-    """The design, the surrogate, the fit and its refinement (the module's docstring)."""
+    """The design, the surrogate, the fit and its refinement (the module's docstring).
+
+    The surrogate is built from the evaluations this sequence asked for (the design, then each
+    refinement), never from whatever else the store holds, so a rerun retraces the same steps."""
     all_rows = np.arange(len(data.observations))
     u_design = design(space.dim, method.levels, method.max_points, method.seed)
-    store.evaluate([space.from_unit(u) for u in u_design], "design")
-    sur, _ = _surrogate(store.evaluations, space)
+    used = store.evaluate([space.from_unit(u) for u in u_design], "design")
+    sur = _surrogate(used, space)
     fit = fit_surrogate(space, sur, data, _starts(space, sur, data), all_rows)
-    result = Result(space, data, fit, store.evaluations, u_design)
+    result = Result(space, data, fit, used, u_design)
     for k in range(1, method.max_iterations + 1):
         before = sur(fit.u)
         new = store.evaluate([fit.params], f"refine-{k:02d}")[0]
-        sur, _ = _surrogate(store.evaluations, space)
+        if all(e is not new for e in used):
+            used.append(new)
+        sur = _surrogate(used, space)
         new_fit = fit_surrogate(space, sur, data, [fit.u, *_starts(space, sur, data)], all_rows)
         move = np.log10([new_fit.params[p] / fit.params[p] for p in space.keys])
         sd = new_fit.total_sd()
-        result.steps.append(
-            Step(new.params, list(before - np.asarray(new.values)), list(move), list(sd))
-        )
+        error = list(before - np.asarray(new.values))
+        result.steps.append(Step(new.params, error, list(move), list(sd)))
         fit = new_fit
         if should_stop(move, sd, fit.intervals.identifiable):
             result.converged = True
             result.stop_reason = (
-                f"after {k} direct simulation(s) the estimate moved less than "
-                "its 1-sigma uncertainty"
+                f"after {k} direct simulation(s) the estimate moved less than its 1-sigma "
+                "uncertainty"
             )
             break
     else:
         result.stop_reason = (
-            f"stopped at method.max_iterations = {method.max_iterations}: the "
-            "estimate still moved more than its 1-sigma uncertainty"
+            f"stopped at method.max_iterations = {method.max_iterations}: the estimate still "
+            "moved more than its 1-sigma uncertainty"
         )
     if method.check_weakest:
-        result.weakest = check_weakest(space, data, store, fit)
-    result.fit, result.evaluations, result.model_calls = fit, store.evaluations, store.model_calls
+        result.weakest = check_weakest(space, data, store, fit, used)
+    result.fit, result.evaluations, result.model_calls = fit, used, store.model_calls
     if method.bootstrap:
         result.bootstrap = bootstrap(space, sur, data, fit, method.bootstrap, method.seed)
     return result
 
 
-def check_weakest(space: Space, data: Dataset, store: Store, fit: Fit) -> dict[str, Any]:
+def check_weakest(
+    space: Space, data: Dataset, store: Store, fit: Fit, used: list[Evaluation]
+) -> dict[str, Any]:
     """Check the fit's least constrained direction with one direct simulation.
 
     The surrogate's slope along the direction the data constrain least is partly its own
@@ -222,7 +228,7 @@ def check_weakest(space: Space, data: Dataset, store: Store, fit: Fit) -> dict[s
     sd_v = ints.scale / s[-1] if s[-1] > 0 else math.inf
     extent = float(np.abs(v) @ decades)
     delta = min(max(sd_v, 0.02), 0.25 * extent)
-    ok = [e for e in store.evaluations if np.all(np.isfinite(e.values))]
+    ok = [e for e in used if np.all(np.isfinite(e.values))]
     base = min(ok, key=lambda e: float(np.linalg.norm(space.to_unit(e.params) - fit.u)))
     u0 = space.to_unit(base.params)
     for sign in (1.0, -1.0):
@@ -232,6 +238,8 @@ def check_weakest(space: Space, data: Dataset, store: Store, fit: Fit) -> dict[s
     u1 = np.clip(u1, 0.0, 1.0)
     step = float(np.dot((u1 - u0) * decades, v))
     new = store.evaluate([space.from_unit(u1)], "check")[0]
+    if all(e is not new for e in used):
+        used.append(new)
     w = weights(data)
     if not (np.all(np.isfinite(new.values)) and abs(step) > 0):
         return {"params": new.params, "used": False, "reason": "the check run failed"}

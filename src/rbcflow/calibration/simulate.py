@@ -9,7 +9,7 @@ again. Every run is an ordinary run directory, ``OUT/runs/<stage>/points/<point>
 
 The observables come from each run's own outputs, so that they mean what they mean in a run:
 the steady loaded diameters are summary.json's ``caliper_um`` (the last loading sample of a
-loading that became steady), t_L, t_R and D_av are the run's fits (docs/fitting.md), and D(t)
+loading that became steady, or lasted at least five of its fitted t_L), t_L, t_R and D_av are the run's fits (docs/fitting.md), and D(t)
 or the diameters against time are its timeseries.csv, interpolated at the data's times (loading
 from the switch-on, relaxation from the release; past a phase's end its last value). A run that
 failed, or whose loading did not become steady where steady values are compared, gives NaN,
@@ -64,6 +64,20 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else math.nan
 
 
+STEADY_LOADING_TIMES = 5.0  # a loading this many fitted t_L long is within 1 % of its end
+
+
+def loaded_steady(summary: dict[str, Any]) -> bool:
+    """Whether a run's last loading sample is its steady state: the loading ended steady, or it
+    ran at least 5 of its own fitted loading times t_L (1 - exp(-5) > 99 % of the way for an
+    exponent delta_L = 1) - the steady test can miss a small D's noisy slope."""
+    loading = summary.get("loading") or {}
+    if loading.get("converged"):
+        return True
+    t_l, length = summary.get("t_L"), loading.get("duration_s")
+    return bool(t_l and length and length >= STEADY_LOADING_TIMES * float(t_l))
+
+
 def _series(run: Path) -> Any:
     import pandas as pd
 
@@ -81,7 +95,7 @@ def observe(data: Dataset, runs: list[Path]) -> list[float]:
             out.append(math.nan)
             continue
         if data.kind == "static_stretch":
-            steady = bool((s.get("loading") or {}).get("converged"))
+            steady = loaded_steady(s)
             axis = o.quantity.removesuffix("_um")
             out.append(_number((s.get("caliper_um") or {}).get(axis)) if steady else math.nan)
         elif data.kind == "times":

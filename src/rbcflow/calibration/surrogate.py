@@ -22,7 +22,7 @@ KERNEL = "thin_plate_spline"
 def _fit(u: np.ndarray, y: np.ndarray):
     from scipy.interpolate import RBFInterpolator
 
-    degree = 1 if len(u) > u.shape[1] + 1 else 0
+    degree = 1 if len(u) >= u.shape[1] + 1 else 0
     return RBFInterpolator(u, y, kernel=KERNEL, degree=degree)
 
 
@@ -79,7 +79,7 @@ def leave_one_out(u: np.ndarray, y: np.ndarray) -> np.ndarray:
     err = np.full_like(y, np.nan)
     for i in range(n):
         keep = np.arange(n) != i
-        if keep.sum() < 2:
+        if keep.sum() < u.shape[1] + 1:
             continue
         try:
             err[i] = _fit(u[keep], y[keep])(u[i : i + 1])[0] - y[i]
