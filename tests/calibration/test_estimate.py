@@ -148,8 +148,8 @@ class Counting:
 def _experiment(tmp: Path, kS: float) -> Path:
     y = stretch_standin({"cell.kS": kS}).reshape(4, 2)
     rows = "\n".join(f"{f},{a:.6f},{b:.6f}" for f, (a, b) in zip((10, 25, 40, 60), y, strict=True))
-    (tmp / "curve.csv").write_text("# the stand-in's own diameters\nforce_pN,axial_um,transverse_um\n"
-                                   + rows + "\n")  # fmt: skip
+    header = "# the stand-in's own diameters\nforce_pN,axial_um,transverse_um\n"
+    (tmp / "curve.csv").write_text(header + rows + "\n")
     text = (EXAMPLES / "calibration" / "stretch-curve.toml").read_text()
     text = text.replace('base = "../stretch.toml"', f'base = "{EXAMPLES / "stretch.toml"}"')
     path = tmp / "exp.toml"

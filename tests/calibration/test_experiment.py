@@ -48,13 +48,14 @@ def test_dynamics_and_times_files_parse(tmp_path: Path) -> None:
     csv = "time_s,phase,D\n0.001,loading,0.05\n0.002,loading,0.08\n0,relaxation,0.1\n"
     csv += "0.002,relaxation,0.04\n"
     data = '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"\nsd = 0.005'
-    est = '[estimate]\n"cell.kS" = ["2e-6 N/m", "2e-5 N/m"]\n"cell.mu_m" = ["1e-8 N s/m", "1e-6 N s/m"]'
+    est = '[estimate]\n"cell.kS" = ["2e-6 N/m", "2e-5 N/m"]\n'
+    est += '"cell.mu_m" = ["1e-8 N s/m", "1e-6 N s/m"]'
     exp = load_experiment(_write(tmp_path, csv, data=data, estimate=est, fixed=""))
     assert (
         exp.data.loads == (35e-12,) and [o.phase for o in exp.data.observations][2] == "relaxation"
     )
     assert exp.space.keys == ("cell.kS", "cell.mu_m")
-    # mu_m's base value is 0, outside log bounds: the start defaults to... a given start is needed
+    # the base's mu_m (1.59e-7 N s/m) is the start; a times file with a start given:
     times = '[data]\nkind = "times"\nload = "35 pN"\n[data.values]\nt_R = ["4 ms", "0.4 ms"]\n'
     times += 't_L = ["3 ms", "0.3 ms"]\nD_av = [0.1, 0.01]'
     one = '[estimate]\n"cell.mu_m" = {min = "1e-8 N s/m", max = "1e-6 N s/m", start = "1e-7 N s/m"}'

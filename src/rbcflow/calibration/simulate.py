@@ -9,11 +9,12 @@ again. Every run is an ordinary run directory, ``OUT/runs/<stage>/points/<point>
 
 The observables come from each run's own outputs, so that they mean what they mean in a run:
 the steady loaded diameters are summary.json's ``caliper_um`` (the last loading sample of a
-loading that became steady, or lasted at least five of its fitted t_L), t_L, t_R and D_av are the run's fits (docs/fitting.md), and D(t)
-or the diameters against time are its timeseries.csv, interpolated at the data's times (loading
-from the switch-on, relaxation from the release; past a phase's end its last value). A run that
-failed, or whose loading did not become steady where steady values are compared, gives NaN,
-and its parameter set is left out of the surrogate.
+loading that became steady, or lasted at least five of its fitted t_L), t_L, t_R and D_av are
+the run's fits (docs/fitting.md), and D(t) or the diameters against time are its
+timeseries.csv, interpolated at the data's times (loading from the switch-on, relaxation from
+the release; past a phase's end its last value). A run that failed, or whose loading did not
+become steady where steady values are compared, gives NaN, and its parameter set is left out
+of the surrogate.
 """
 
 from __future__ import annotations
