@@ -69,6 +69,7 @@ nav:
       - Loading, relaxation and stopping: protocol.md
       - Units, lattice and time acceleration: units.md
       - Sweeps and the report: study.md
+      - "Calibration: kS and mu_m from a measurement": calibration.md
       - Python API: api.md
   - Model and validation:
       - The model: model.md

@@ -20,13 +20,15 @@ def test_the_api_names_survive_every_submodule_import() -> None:
         "rbcflow.cli.run",
         "rbcflow.cli.sweep",
         "rbcflow.cli.report",
+        "rbcflow.cli.calibrate",
+        "rbcflow.calibration.api",
     ):
         importlib.import_module(name)
     assert type(rbcflow) is types.ModuleType
     assert sorted(rbcflow.__all__) == sorted(
-        ["RunResult", "__version__", "load_config", "plan", "report", "run", "sweep"]
+        ["RunResult", "__version__", "calibrate", "load_config", "plan", "report", "run", "sweep"]
     )
-    for name in ("run", "sweep", "report", "load_config", "plan"):
+    for name in ("run", "sweep", "report", "load_config", "plan", "calibrate"):
         assert inspect.isfunction(getattr(rbcflow, name)), name
     assert list(inspect.signature(rbcflow.sweep).parameters) == [
         "sweep_file", "out", "workers", "threads_per_run", "scheduler", "max_retries", "quiet"
