@@ -128,3 +128,14 @@ def test_a_bad_input_exits_2_with_one_line(
     assert len(lines) == 1 and lines[0].startswith("rbcflow: error: "), err
     assert expected in lines[0], lines[0]
     assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
+def test_the_dry_run_prints_the_design_and_its_cost(capsys: pytest.CaptureFixture) -> None:
+    rc = main(["calibrate", str(EXAMPLES / "calibration" / "stretch-curve.toml"), "--dry-run"])
+    out = capsys.readouterr().out.splitlines()
+    assert rc == 0
+    # 3 values of kS (the bounds and their geometric middle, 6.32e-6) x 4 forces, then the total
+    assert len(out) == 13 and sum("kS 6.325e-06" in line for line in out) == 4
+    assert "load 60 pN" in out[3] and "core-h" in out[0]
+    assert "design of 3 parameter set(s) x 4 load(s) = 12 runs" in out[-1]
+    assert "up to 7 more set(s)" in out[-1]  # max_iterations 6 and the check
