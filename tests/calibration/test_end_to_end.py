@@ -1,9 +1,11 @@
 """A real calibration end to end: the example stretching curve (made by the solver at kS = 5.3e-6
 N/m on the same coarse settings) read back by `rbcflow calibrate`, then resumed.
 
-Marked slow: on the 2-core test machine, with both cores shared, it took about 4-5 minutes (a
-design of 3 x 4 runs of 5-20 s each, then the refinement and the check), above the suite's
-budget for one test. Run it with ``pytest -m slow tests/calibration``.
+Marked slow: on the 2-core test machine, both cores shared with another study, it took 118 s on
+two workers (a design of 3 x 4 runs of 8-27 s each, one refinement and the check: 20 runs,
+0.035 core-hours) and found kS = 5.306e-6 N/m, 95 % interval [4.42e-6, 6.37e-6]; the rerun took
+3 s and ran nothing. That is above the suite's budget for one test. Run it with
+``pytest -m slow tests/calibration``.
 """
 
 from __future__ import annotations
