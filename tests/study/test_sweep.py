@@ -284,6 +284,18 @@ def test_sweep_runs_retries_a_failing_point_and_resumes_without_rewriting(tmp_pa
     g = _sweep_file(tmp_path, '[grid]\n"load.strength" = ["21 pN"]\n')
     r4 = _cli("sweep", os.fspath(g), "--out", os.fspath(out))
     assert r4.returncode == 2 and "holds a different sweep" in r4.stderr
+    # a sweep that keeps every point of DIR's and adds one grows it: only the new point runs
+    grown = _sweep_file(
+        tmp_path,
+        '[grid]\n"load.strength" = ["20 pN", "35 pN"]\n[[points]]\nname = "broken"\n'
+        '"load.strength" = "10 pN"\n[[points]]\nname = "more"\n"load.strength" = "25 pN"\n',
+    )
+    r5 = _cli("sweep", os.fspath(grown), "--out", os.fspath(out))
+    assert r5.returncode == 0, r5.stdout + r5.stderr
+    assert "adds 1 point(s)" in r5.stdout and "1 to run" in r5.stdout
+    t5 = _table(out)
+    assert (t5["status"] == "done").all() and "more" in t5.index
+    assert {n: (p.stat().st_mtime_ns, p.read_bytes()) for n, p in summaries.items()} == before
 
 
 def test_an_adaptive_point_shows_the_acceleration_it_ran_at(tmp_path):

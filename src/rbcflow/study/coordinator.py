@@ -67,8 +67,13 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, opts: SweepOptions) -> int:
 
     0: every point done; 1: some point failed after its retries; 128 + n: stopped by signal n."""
     out = Path(out).resolve()
-    prepare_sweep_dir(out, sweep)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", os.fspath(out), "exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
     with sweep_lock(out):
+        added = prepare_sweep_dir(out, sweep)
+        if added:
+            opts.echo(f"rbcflow sweep {sweep.name}: adds {added} point(s) to the sweep in {out}")
         state = State.load(out / STATE_FILE)
         stale = stale_children(out, state)
         if stale:

@@ -2,8 +2,9 @@
 
 Layout of a sweep directory DIR:
 
-- ``sweep.json``: the resolved sweep (rbcflow.study.spec); a rerun with the same sweep resumes, a
-  different sweep is refused;
+- ``sweep.json``: the resolved sweep (rbcflow.study.spec); a rerun with the same sweep resumes,
+  one that keeps every point of it and adds more grows it (only the new points run), any other
+  sweep is refused;
 - ``sweep-state.json``: per point the failed attempts, last error, host, threads and (while it
   runs) the process id; written by the coordinator only;
 - ``configs/<point>.toml``: the point's resolved configuration, what its run is started from;
@@ -135,30 +136,38 @@ def sweep_lock(out: Path) -> Iterator[None]:
         fh.close()
 
 
-def prepare_sweep_dir(out: Path, sweep: Sweep) -> None:
-    """Create DIR for a new sweep, or check that it holds this same sweep (resume)."""
+def prepare_sweep_dir(out: Path, sweep: Sweep) -> int:
+    """Create DIR for a new sweep, or check that it holds this same sweep (resume) or one this
+    sweep grows: every point of DIR's with the same name and configuration, and more. Returns
+    the number of points added to DIR's sweep (0 for a new sweep or a resume). Call it holding
+    DIR's lock (sweep_lock)."""
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", os.fspath(out), "exists and is not a directory")
     recorded = out / SWEEP_FILE
+    added = 0
     if recorded.is_file():
         try:
             old = Sweep.from_dict(json.loads(recorded.read_text(encoding="utf-8")))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ConfigError("--out", os.fspath(out), f"unreadable {SWEEP_FILE} ({exc})") from None
         if old.identity() != sweep.identity():
-            raise ConfigError("--out", os.fspath(out), _difference(old, sweep))
+            new_points = dict(sweep.identity())
+            if any(new_points.get(name, None) != cfg for name, cfg in old.identity()):
+                raise ConfigError("--out", os.fspath(out), _difference(old, sweep))
+            added = len(sweep.points) - len(old.points)
     elif out.is_dir() and any(p.name != LOCK_FILE for p in out.iterdir()):
         raise ConfigError("--out", os.fspath(out), "is not empty and holds no rbcflow sweep")
     out.mkdir(parents=True, exist_ok=True)
     for sub in ("points", "configs", "logs"):
         (out / sub).mkdir(exist_ok=True)
-    if not recorded.is_file():
+    if added or not recorded.is_file():
         atomic_write_json(recorded, sweep.to_dict())
     for p in sweep.points:
         path = out / "configs" / f"{p.name}.toml"
         text = config_toml(p.config)
         if not path.is_file() or path.read_text(encoding="utf-8") != text:
             atomic_write_text(path, text)
+    return added
 
 
 def _difference(old: Sweep, new: Sweep) -> str:
@@ -173,7 +182,10 @@ def _difference(old: Sweep, new: Sweep) -> str:
     else:
         changed = [a.name for a, b in zip(old.points, new.points, strict=True) if a != b]
         detail = f"point {changed[0]} has another configuration"
-    return f"holds a different sweep ({old.source}: {detail}); use a new --out directory"
+    return (
+        f"holds a different sweep ({old.source}: {detail}); a sweep may only add points to "
+        "DIR's; use a new --out directory"
+    )
 
 
 def stale_children(out: Path, state: State) -> list[str]:
