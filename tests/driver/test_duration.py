@@ -71,6 +71,23 @@ def test_the_estimate_holds_on_the_earlier_quick_study() -> None:
     assert all(1 / 2 <= r <= 2 for r in ratios)
 
 
+def test_the_estimate_holds_on_the_committed_study() -> None:
+    """The committed R = 8 study (examples/paper-r8.toml, adaptive a, docs/results): 46 of its
+    47 points within a factor 1.5 (0.69-1.44); outside, the four-roll mill at 8.33 1/s with
+    mu_m = 1.59e-7 (0.66), whose loading outlasts the model's viscoelastic time."""
+    points = _cost_model().committed_points()
+    ratios = [estimate_run(cfg).steps_expected / steps for _, cfg, steps in points]  # type: ignore[arg-type]  # fmt: skip
+    outside = {
+        n: round(r, 2)
+        for (n, _, _), r in zip(points, ratios, strict=True)
+        if not 1 / 1.5 <= r <= 1.5
+    }
+    print(f"estimate / measured: {min(ratios):.2f} to {max(ratios):.2f}; outside 1.5x: {outside}")
+    assert len(ratios) == 47
+    assert set(outside) <= {"fourroll 8.33 mu_m=1.59e-07 kS=5.3e-06"}
+    assert all(1 / 2 <= r <= 2 for r in ratios)
+
+
 def test_phase_durations_take_the_slowest_mode_within_the_limits() -> None:
     long = 'protocol.max_load_time="2 s"'
     shear = load_config(EXAMPLES / "shear.toml", ["cell.mu_m=0", "load.strength=1.23", long])
