@@ -64,6 +64,23 @@ def test_dynamics_and_times_files_parse(tmp_path: Path) -> None:
     assert exp.space.params[0].start == 1e-7
 
 
+def test_noisy_values_past_what_the_load_gives_are_accepted_within_three_sd(
+    tmp_path: Path,
+) -> None:
+    # at a small force the axial diameter exceeds the transverse one by ~0.5 um, less than the
+    # 0.5 um noise of each: a measured pair can come out reversed (1.2 um < 3 * 0.71 um here)
+    csv = "force_pN,axial_um,transverse_um\n5,7.6,8.8\n20,9.0,6.9\n"
+    data = '[data]\nkind = "static_stretch"\nfile = "curve.csv"\nsd = "0.5 um"'
+    exp = load_experiment(_write(tmp_path, csv, data=data))
+    assert [o.value for o in exp.data.observations][:2] == [7.6, 8.8]
+    # D of noisy diameters near rest can be negative: -0.02 with sd 0.01 is 2 sd below 0
+    csv = "time_s,phase,D,D_sd\n0.001,loading,-0.02,0.01\n0.002,loading,0.06,0.01\n"
+    data = '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"'
+    est = '[estimate]\n"cell.mu_m" = ["1e-8 N s/m", "1e-6 N s/m"]'
+    exp = load_experiment(_write(tmp_path, csv, data=data, estimate=est, fixed=""))
+    assert exp.data.values.tolist() == [-0.02, 0.06] and exp.data.sd.tolist() == [0.01, 0.01]
+
+
 BAD = [
     # (what, parts, csv, the setting the one line must name)
     ("missing column", {}, "force_pN,axial_um\n10,8.5\n", "missing column(s) transverse_um"),
@@ -87,13 +104,18 @@ BAD = [
      "also held in [fixed]"),
     ("negative diameter", {}, "force_pN,axial_um,transverse_um\n10,8.5,-7.2\n20,9,7\n",
      "row 1: transverse_um = -7.2: a diameter must be in (0, 100] um"),
-    ("axial below transverse", {}, "force_pN,axial_um,transverse_um\n10,8.5,7.2\n20,6.9,7.0\n",
-     "row 2: axial_um = 6.9: below transverse_um"),
+    # sd 0.3 um on each: 3 sd of the difference is 1.27 um, 1.5 um below is outside the noise
+    ("axial below transverse", {}, "force_pN,axial_um,transverse_um\n10,8.5,7.2\n20,5.5,7.0\n",
+     "row 2: axial_um = 5.5: below transverse_um = 7 by more than 3 sd"),
     ("force out of range", {}, "force_pN,axial_um,transverse_um\n10,8.5,7.2\n500,12,5\n",
      "row 2: force_pN = 500.0: must be in (0, 200] pN"),
     ("D outside [0, 1)",
      {"data": '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"\nsd = 0.01'},
      "time_s,phase,D\n0.001,loading,0.05\n0.002,loading,1.2\n", "row 2: D = 1.2"),
+    ("D below 0 beyond its noise",
+     {"data": '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"\nsd = 0.01'},
+     "time_s,phase,D\n0.001,loading,-0.031\n0.002,loading,0.06\n",
+     "row 1: D = -0.031: a Taylor deformation is in [0, 1) (below 0 only within 3 sd)"),
     ("non-increasing times",
      {"data": '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"\nsd = 0.01'},
      "time_s,phase,D\n0.002,loading,0.05\n0.002,loading,0.06\n", "row 2: time_s = 0.002"),

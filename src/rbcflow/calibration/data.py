@@ -34,6 +34,8 @@ from rbcflow.errors import ConfigError
 KINDS = ("static_stretch", "dynamics", "times")
 PHASES = ("loading", "relaxation")
 MAX_DIAMETER_UM = 100.0  # no cell of the configuration's radius range (<= 50 um) is wider
+# a measured value may lie this many of its sds beyond what the load can produce (noise)
+NOISE_SDS = 3.0
 # summary numbers of `times`: their unit and the summary.json key they are compared with
 TIME_VALUES: dict[str, str] = {"t_L": "s", "t_R": "s", "D_av": ""}
 
@@ -162,7 +164,17 @@ def _sd(row: dict, column: str, fallback: float, where: str, source: str) -> flo
     return fallback
 
 
-def _diameters(row: dict, where: str, source: str, ordered: bool) -> tuple[float, float]:
+def _noise(*sds: float) -> float:
+    """The combined sd of a difference of values with these sds (NaN, not given: 0)."""
+    return math.sqrt(sum(0.0 if math.isnan(s) else s * s for s in sds))
+
+
+def _diameters(
+    row: dict, where: str, source: str, ordered: bool, sds: tuple[float, float]
+) -> tuple[float, float]:
+    """The row's diameters; under stretching the axial one may lie below the transverse one only
+    within the noise, NOISE_SDS sds of their difference (near rest, or at a small force, a
+    measured pair can come out reversed)."""
     a = _number(row["axial_um"], where, "axial_um", source)
     b = _number(row["transverse_um"], where, "transverse_um", source)
     for col, v in (("axial_um", a), ("transverse_um", b)):
@@ -170,14 +182,25 @@ def _diameters(row: dict, where: str, source: str, ordered: bool) -> tuple[float
             raise ConfigError(
                 f"{where}: {col}", v, f"a diameter must be in (0, {MAX_DIAMETER_UM:g}] um", source
             )
-    if ordered and a < b:
+    slack = NOISE_SDS * _noise(*sds)
+    if ordered and a < b - slack:
+        within = f" by more than {NOISE_SDS:g} sd of their difference" if slack else ""
         raise ConfigError(
             f"{where}: axial_um",
             a,
-            f"below transverse_um = {b:g}: stretching makes the axial diameter the larger one",
+            f"below transverse_um = {b:g}{within}: stretching makes the axial diameter the "
+            "larger one",
             source,
         )
     return a, b
+
+
+def _row_sds(row: dict, fallback: float, where: str, source: str) -> tuple[float, float]:
+    """The sds of a row's axial and transverse diameters (its columns, or the fallback)."""
+    return (
+        _sd(row, "axial_sd_um", fallback, where, source),
+        _sd(row, "transverse_sd_um", fallback, where, source),
+    )
 
 
 def static_stretch(path: Path, sd: Any, source: str) -> Dataset:
@@ -198,12 +221,12 @@ def static_stretch(path: Path, sd: Any, source: str) -> Dataset:
                 f"must be in (0, {hi:g}] pN (the range of load.strength for stretch)",
                 source,
             )
-        a, b = _diameters(row, where, source, ordered=True)
+        sds = _row_sds(row, fallback, where, source)
+        a, b = _diameters(row, where, source, True, sds)
         if f * 1e-12 not in loads:
             loads.append(f * 1e-12)
         run = loads.index(f * 1e-12)
-        for q, v in (("axial_um", a), ("transverse_um", b)):
-            s = _sd(row, q.replace("_um", "_sd_um"), fallback, where, source)
+        for q, v, s in (("axial_um", a, sds[0]), ("transverse_um", b, sds[1])):
             obs.append(Observation(q, run, v, s, i))
     return Dataset("static_stretch", tuple(loads), tuple(obs), os.fspath(path))
 
@@ -232,16 +255,20 @@ def dynamics(path: Path, load: float, sd: Any, ordered: bool, source: str) -> Da
             )
         last[phase] = t
         if use_d:
+            d_sd = _sd(row, "D_sd", fallback, where, source)
             d = _number(row["D"], where, "D", source)
-            if not 0 <= d < 1:
-                raise ConfigError(f"{where}: D", d, "a Taylor deformation is in [0, 1)", source)
-            obs.append(
-                Observation("D", 0, d, _sd(row, "D_sd", fallback, where, source), i, t, phase)
-            )
+            if not -NOISE_SDS * _noise(d_sd) <= d < 1:
+                raise ConfigError(
+                    f"{where}: D",
+                    d,
+                    f"a Taylor deformation is in [0, 1) (below 0 only within {NOISE_SDS:g} sd)",
+                    source,
+                )
+            obs.append(Observation("D", 0, d, d_sd, i, t, phase))
             continue
-        a, b = _diameters(row, where, source, ordered)
-        for q, v in (("axial_um", a), ("transverse_um", b)):
-            s = _sd(row, q.replace("_um", "_sd_um"), fallback, where, source)
+        sds = _row_sds(row, fallback, where, source)
+        a, b = _diameters(row, where, source, ordered, sds)
+        for q, v, s in (("axial_um", a, sds[0]), ("transverse_um", b, sds[1])):
             obs.append(Observation(q, 0, v, s, i, t, phase))
     return Dataset("dynamics", (load,), tuple(obs), os.fspath(path))
 
