@@ -28,6 +28,7 @@ VALIDATE: dict[str, tuple[str, str]] = {
     "fluid": ("rbcflow.validation.fluid", "lattice-Boltzmann core against analytic flows"),
     "membrane": ("rbcflow.validation.membrane", "membrane mechanics and shape observables"),
     "coupled": ("rbcflow.validation.coupled", "the coupled immersed-boundary solver"),
+    "calibration": ("rbcflow.calibration.validation", "recovery of known kS, mu_m by calibrate"),
 }
 BENCH: dict[str, tuple[str, str]] = {
     "lbm": ("rbcflow.bench.lbm", "D3Q19 update rate (MLUPS) against the memory-bandwidth bound"),
