@@ -141,3 +141,24 @@ def test_the_bootstrap_matches_the_exact_interval_of_a_linear_model() -> None:
     assert b["lo95"]["cell.kS"] < result.fit.params["cell.kS"] < b["hi95"]["cell.kS"]
     again = run_estimate(space, data, Store(None, linear, len(SLOPES)), method).bootstrap
     assert again == b  # seeded: the same resamples
+
+
+def test_the_figure_leaves_the_caller_s_matplotlib_backend_alone(tmp_path) -> None:
+    """calibrate in a notebook: its figure must not switch the kernel's backend to Agg (it did,
+    and plt.show() after rbcflow.calibrate showed nothing)."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    from rbcflow.calibration.figure import draw
+
+    before = matplotlib.get_backend()
+    plt.switch_backend("pdf")
+    try:
+        obs = tuple(Observation(q, i, 8.0 + i, 0.5, i) for i in range(2)
+                    for q in ("axial_um", "transverse_um"))  # fmt: skip
+        data = Dataset("static_stretch", (1e-11, 2e-11), obs)
+        draw(tmp_path / "c.png", data, data.values + 0.1, np.array([data.values]), "t")
+        assert matplotlib.get_backend() == "pdf" and not plt.get_fignums()
+    finally:
+        plt.switch_backend(before)
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"

@@ -4,7 +4,9 @@ A stretching curve: the axial and transverse diameters against the force; dynami
 observable against time, loading and relaxation side by side; summary numbers: data against
 model, each in its own panel. The model at the estimate is the surrogate's prediction there
 (exact at the direct simulations, the last of which is next to the estimate); the design's runs
-are drawn faintly behind. Written as PNG (matplotlib, Agg) through rbcflow.io.atomic.
+are drawn faintly behind. Written as PNG through rbcflow.io.atomic, with matplotlib's object API
+on an Agg canvas: no pyplot, so a caller's backend and figures (a notebook's inline plots) are
+left alone.
 """
 
 from __future__ import annotations
@@ -53,13 +55,13 @@ def _x(data: Dataset, mask: np.ndarray) -> np.ndarray:
 
 def draw(path: Path, data: Dataset, at_estimate: np.ndarray, design: np.ndarray, title: str):
     """The figure, one panel per observable (and phase)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     panels = _panels(data)
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
+    fig = Figure(figsize=(4.2 * len(panels), 3.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, (name, mask, xlabel) in zip(axes[0], panels, strict=True):
         x = _x(data, mask)
         order = np.argsort(x, kind="stable")
@@ -85,5 +87,4 @@ def draw(path: Path, data: Dataset, at_estimate: np.ndarray, design: np.ndarray,
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
