@@ -64,6 +64,7 @@ nav:
       - "Tutorial 1: the first run": tutorials/first_run.py
       - "Tutorial 2: a sweep and its report": tutorials/sweep_and_report.py
       - "Tutorial 3: your own cell and load": tutorials/own_cell_and_load.py
+      - "Tutorial 4: calibrate a cell": tutorials/calibrate_a_cell.py
   - User guide:
       - Run configuration: configuration.md
       - Loading, relaxation and stopping: protocol.md

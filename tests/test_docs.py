@@ -78,10 +78,13 @@ def test_site_has_every_section_and_tutorial(site: Path) -> None:
         "tutorials/first_run/index.html",
         "tutorials/sweep_and_report/index.html",
         "tutorials/own_cell_and_load/index.html",
+        "tutorials/calibrate_a_cell/index.html",
+        "calibration/index.html",
     ):
         assert (site / page).is_file(), page
     # the tutorial pages carry their code (unexecuted in this build)
     assert "rbcflow.sweep(" in _text(site / "tutorials/sweep_and_report/index.html")
+    assert "rbcflow.calibrate(" in _text(site / "tutorials/calibrate_a_cell/index.html")
 
 
 def test_api_reference_lists_every_public_name(site: Path) -> None:

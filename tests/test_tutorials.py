@@ -26,7 +26,7 @@ import rbcflow  # noqa: E402 - after the skips: they say what is missing first
 
 PACKAGE_ROOT = Path(rbcflow.__file__).resolve().parents[1]
 TUTORIALS = Path(__file__).resolve().parents[1] / "docs" / "tutorials"
-NAMES = ["first_run", "sweep_and_report", "own_cell_and_load"]
+NAMES = ["first_run", "sweep_and_report", "own_cell_and_load", "calibrate_a_cell"]
 
 
 def test_every_tutorial_is_tested() -> None:
