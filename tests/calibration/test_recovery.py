@@ -162,3 +162,18 @@ def test_the_figure_leaves_the_caller_s_matplotlib_backend_alone(tmp_path) -> No
     finally:
         plt.switch_backend(before)
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [(["--case", "kS"], "--case = 'kS': one of stretch-kS"), (["--workers", "0"], "--workers")],
+)
+def test_bad_arguments_of_the_suite_exit_2_with_one_line(
+    args: list[str], expected: str, capsys: pytest.CaptureFixture
+) -> None:
+    from rbcflow.cli import main
+
+    rc_ = main(["validate", "calibration", "--quick", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc_ == 2 and len(err) == 1 and err[0].startswith("rbcflow: error: ")
+    assert expected in err[0], err
