@@ -36,7 +36,7 @@ from rbcflow.calibration.recovery import CASES, NOISE, RESOLUTIONS, Case, make_e
 from rbcflow.errors import ConfigError
 
 COLUMNS = ["case", "parameter", "true", "estimate", "lo95", "hi95", "inside", "simulations",
-           "runs", "core_h", "grid", "passed"]  # fmt: skip
+           "runs", "core_h", "synthetic_core_h", "grid", "passed"]  # fmt: skip
 
 
 def _core_h(runs: list[Path]) -> float:
