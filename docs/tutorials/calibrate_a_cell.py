@@ -18,7 +18,8 @@
 # known shear modulus kS is "measured" by the solver itself, the measurement gets the noise of
 # real optical-tweezers diameters, and the calibration reads kS back with its 95 % interval.
 #
-# Everything is coarse so that it runs in about a minute and a half on two cores: the
+# Everything is coarse so that it runs in under a minute and a half on two cores (79 s measured
+# on the project's 2-core machine beside another study; 18 runs of a few seconds): the
 # "measurement" at R = 5, the calibration's runs at R = 4 (the coarser grid is part of what the
 # calibration has to absorb, as it is against a real cell), three forces, and the widened 28 x
 # 14 x 14 um box R = 4 needs. `rbcflow validate calibration` runs the same recovery on finer

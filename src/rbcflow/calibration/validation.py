@@ -16,8 +16,8 @@ interval. The cases:
 - curve-kS-mu_m: kS and mu_m together from the diameters' loading and relaxation at 70 pN.
 
 A rerun with the same DIR resumes (the synthetic sweep, the seeded noise and the calibration).
-The full suite takes about an hour on two cores; --quick about a quarter of that
-(docs/validation.md, "Calibration by recovery").
+Measured on one worker of a 2-core machine beside other runs: 2-6 minutes per case, 15 for the
+four; --quick about 2.5 minutes per case (docs/validation.md, "Calibration by recovery").
 """
 
 from __future__ import annotations
