@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rbcflow.calibration.experiment import load_experiment
@@ -81,6 +82,10 @@ def test_noisy_values_past_what_the_load_gives_are_accepted_within_three_sd(
     assert exp.data.values.tolist() == [-0.02, 0.06] and exp.data.sd.tolist() == [0.01, 0.01]
 
 
+CH = GOOD["data"] + '\ndiameters = "change"'  # changes from rest
+DYN = (
+    '[data]\nkind = "dynamics"\nfile = "curve.csv"\nload = "35 pN"\nsd = 0.01\ndiameters = "change"'
+)
 BAD = [
     # (what, parts, csv, the setting the one line must name)
     ("missing column", {}, "force_pN,axial_um\n10,8.5\n", "missing column(s) transverse_um"),
@@ -135,6 +140,33 @@ BAD = [
      GOOD_CSV, "gives particle Reynolds number"),
     ("an unknown key", {"fixed": '[fixed]\n"cell.moduls" = 1'}, GOOD_CSV,
      "fixed.cell.moduls = 1: unknown configuration key"),
+    ("an unknown diameters mode", {"data": GOOD["data"] + '\ndiameters = "relative"'}, GOOD_CSV,
+     "data.diameters = 'relative': one of change, absolute"),
+    ("rest diameters with absolute ones",
+     {"data": GOOD["data"] + "\nrest_axial_um = 7.8\nrest_transverse_um = 7.7"}, GOOD_CSV,
+     'data.rest_axial_um = 7.8: only with diameters = "change"'),
+    ("one rest diameter", {"data": CH + "\nrest_axial_um = 7.8"}, GOOD_CSV,
+     "required with data.rest_axial_um"),
+    ("changes without a rest", {"data": CH}, GOOD_CSV, "no rest diameters: give a row at"),
+    ("a rest row and a rest in [data]",
+     {"data": CH + "\nrest_axial_um = 7.8\nrest_transverse_um = 7.7"},
+     "force_pN,axial_um,transverse_um\n0,7.8,7.7\n10,8.5,7.2\n20,9,7\n",
+     "row 1: axial_um = '7.8': a second rest row: the rest diameters are also given in [data]"),
+    ("a negative rest diameter",
+     {"data": CH + "\nrest_axial_um = -7.8\nrest_transverse_um = 7.7"}, GOOD_CSV,
+     "data.rest_axial_um = -7.8: a diameter must be in (0, 100] um"),
+    ("a rest sd of 0",
+     {"data": CH + "\nrest_axial_um = [7.8, 0]\nrest_transverse_um = 7.7"}, GOOD_CSV,
+     "its sd must be > 0 um"),
+    ("changes of D", {"data": DYN}, "time_s,phase,D\n0.001,loading,0.05\n",
+     "data.diameters = 'change': D is a ratio of diameters"),
+    ("changes of times",
+     {"data": '[data]\nkind = "times"\nload = "35 pN"\nvalues.t_R = ["4 ms", "0.4 ms"]\n'
+               'diameters = "change"'}, GOOD_CSV, "times have no diameters"),
+    ("a force-0 row of absolute diameters", {},
+     "force_pN,axial_um,transverse_um\n0,7.8,7.7\n10,8.5,7.2\n20,9,7\n",
+     'row 1: force_pN = 0.0: must be in (0, 200] pN (the range of load.strength for stretch; 0, '
+     'the rest diameters, only with diameters = "change")'),
 ]  # fmt: skip
 
 
@@ -161,3 +193,24 @@ def test_the_dry_run_prints_the_design_and_its_cost(capsys: pytest.CaptureFixtur
     assert "load 60 pN" in out[3] and "core-h" in out[0]
     assert "design of 3 parameter set(s) x 4 load(s) = 12 runs" in out[-1]
     assert "up to 7 more set(s)" in out[-1]  # max_iterations 6 and the check
+
+
+def test_changes_from_rest_subtract_the_rest_row_or_the_given_rest(tmp_path: Path) -> None:
+    change = GOOD["data"] + '\ndiameters = "change"'
+    # a row at force 0 is the rest: not a run, subtracted from every row, its sd (the data's
+    # 0.3 um) added in quadrature to each row's: sqrt(0.3^2 + 0.3^2) = 0.4243 um
+    rest_row = "force_pN,axial_um,transverse_um\n0,7.80,7.75\n" + GOOD_CSV.split("\n", 1)[1]
+    exp = load_experiment(_write(tmp_path, rest_row, data=change))
+    assert exp.data.loads == pytest.approx((10e-12, 25e-12, 40e-12), rel=1e-12)
+    assert exp.data.change and exp.data.rest_um == ((7.80, 0.3), (7.75, 0.3))
+    # 8.49 - 7.80, 7.29 - 7.75, ... to rounding of the decimal inputs
+    want = [0.69, -0.46, 1.50, -0.99, 2.16, -1.40]
+    assert np.allclose(exp.data.values, want, rtol=0, atol=1e-12)
+    assert np.allclose(exp.data.sd, math.hypot(0.3, 0.3), rtol=1e-12)
+    # the rest given in [data], with an sd of 0.4 um: 0.3 and 0.4 combine to exactly 0.5 um;
+    # a bare number is exact (the rows keep their 0.3 um)
+    given = change + "\nrest_axial_um = [7.9, 0.4]\nrest_transverse_um = 7.7"
+    exp = load_experiment(_write(tmp_path, GOOD_CSV, data=given))
+    assert np.allclose(exp.data.values, [0.59, -0.41, 1.40, -0.94, 2.06, -1.35], atol=1e-12)
+    assert np.allclose(exp.data.sd, [0.5, 0.3] * 3, rtol=1e-12)
+    assert exp.to_dict()["data"]["diameters"] == "change"

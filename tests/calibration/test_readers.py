@@ -25,6 +25,7 @@ import pytest
 import rbcflow
 from rbcflow.calibration.data import Dataset, Observation
 from rbcflow.calibration.recovery import CASES, phase_samples, write_experiment
+from rbcflow.calibration.rest import model_rest
 from rbcflow.calibration.simulate import loaded_steady, observe
 
 STRETCH = Path(__file__).resolve().parents[2] / "examples" / "stretch.toml"
@@ -154,5 +155,40 @@ def test_a_synthetic_experiment_file_reads_back(run: Path, tmp_path: Path) -> No
         else:  # 15 rows per phase, D with its propagated sd or the diameters at 0.5 um
             n = len(exp.data.observations)
             assert n == (30 if case.quantity == "D" else 60)
-            if case.quantity != "D":
+            if case.quantity != "D":  # as changes from the synthetic run's own exact rest
                 assert np.all(exp.data.sd == 0.5)
+                rest = model_rest(run)
+                assert exp.data.rest_um is not None
+                (a, a_sd), (b, b_sd) = exp.data.rest_um
+                assert (a, b) == (rest["axial_um"], rest["transverse_um"])
+                assert math.isnan(a_sd) and math.isnan(b_sd)  # exact: the rows keep 0.5 um
+
+
+def test_diameters_as_changes_are_each_run_s_change_from_its_first_sample(run: Path) -> None:
+    ts = pd.read_csv(run / "timeseries.csv")
+    first = ts.iloc[0]
+    # the rest shape: the first sample, at t = 0 of the loading, before the load acts; at
+    # R = n = 5 the mesh's rest caliper along the load is 7.717 um (docs/calibration.md)
+    assert first["phase"] == "loading" and first["time_s"] == 0.0
+    rest = model_rest(run)
+    assert rest == {"axial_um": first["caliper_axial_um"],
+                    "transverse_um": first["caliper_transverse_um"]}  # fmt: skip
+    assert rest["axial_um"] == pytest.approx(7.717, abs=5e-4)
+    load = ts[ts["phase"] == "loading"]
+    times = [float(load["time_s"].iloc[i]) for i in (40, 200)]
+    obs = tuple(
+        Observation(q, 0, 0.0, 0.5, i, t, "loading")
+        for i, t in enumerate(times)
+        for q in ("axial_um", "transverse_um")
+    )
+    absolute = observe(Dataset("dynamics", (35e-12,), obs), [run])
+    changed = Dataset("dynamics", (35e-12,), obs, rest_um=((7.7, 0.0), (7.7, 0.0)))
+    got = observe(changed, [run])
+    # each value less the run's own rest diameter along its axis (not the data's rest); the
+    # axial one grows and the transverse one shrinks under the 35 pN load
+    want = [v - rest[o.quantity] for v, o in zip(absolute, obs, strict=True)]
+    assert np.allclose(got, want, rtol=0, atol=1e-12)
+    assert got[2] > got[0] > 0 > got[1]
+    # a missing run's rest is NaN, and so is every change read from it
+    assert all(math.isnan(v) for v in model_rest(run.parent / "absent").values())
+    assert all(math.isnan(v) for v in observe(changed, [run.parent / "absent"]))

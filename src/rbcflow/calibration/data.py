@@ -68,6 +68,14 @@ class Dataset:
     observations: tuple[Observation, ...]
     source: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+    # diameters = "change": the data's rest diameters (axial, transverse) in um, each (value,
+    # sd), subtracted from every row; the model's values are then changes from its own rest
+    rest_um: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+    @property
+    def change(self) -> bool:
+        """Whether diameters are compared as changes from each cell's own rest diameters."""
+        return self.rest_um is not None
 
     @property
     def values(self) -> np.ndarray:
@@ -94,6 +102,8 @@ class Dataset:
             "kind": self.kind,
             "loads": list(self.loads),
             "source": self.source,
+            "diameters": "change" if self.change else "absolute",
+            "rest_um": self.rest_um,
             "observations": [vars(o) for o in self.observations],
         }
 
@@ -203,8 +213,9 @@ def _row_sds(row: dict, fallback: float, where: str, source: str) -> tuple[float
     )
 
 
-def static_stretch(path: Path, sd: Any, source: str) -> Dataset:
-    """A stretching curve: one run per distinct force, its steady diameters."""
+def static_stretch(path: Path, sd: Any, source: str, rest: Any = None) -> Dataset:
+    """A stretching curve: one run per distinct force, its steady diameters. With ``rest``
+    (`Rest`), diameters = "change": a row at force 0 may give the rest diameters."""
     req = ("force_pN", "axial_um", "transverse_um")
     rows = read_csv(path, req, "data.file", source)
     fallback = global_sd(sd, "um", source)
@@ -214,11 +225,15 @@ def static_stretch(path: Path, sd: Any, source: str) -> Dataset:
     for i, row in enumerate(rows):
         where = f"{path.name} row {i + 1}"
         f = _number(row["force_pN"], where, "force_pN", source)
+        if f == 0 and rest is not None:
+            rest.from_row(row, _row_sds(row, fallback, where, source), where)
+            continue
         if not 0 < f <= hi:
             raise ConfigError(
                 f"{where}: force_pN",
                 f,
-                f"must be in (0, {hi:g}] pN (the range of load.strength for stretch)",
+                f"must be in (0, {hi:g}] pN (the range of load.strength for stretch; "
+                '0, the rest diameters, only with diameters = "change")',
                 source,
             )
         sds = _row_sds(row, fallback, where, source)
@@ -228,15 +243,26 @@ def static_stretch(path: Path, sd: Any, source: str) -> Dataset:
         run = loads.index(f * 1e-12)
         for q, v, s in (("axial_um", a, sds[0]), ("transverse_um", b, sds[1])):
             obs.append(Observation(q, run, v, s, i))
-    return Dataset("static_stretch", tuple(loads), tuple(obs), os.fspath(path))
+    data = Dataset("static_stretch", tuple(loads), tuple(obs), os.fspath(path))
+    return rest.apply(data) if rest is not None else data
 
 
-def dynamics(path: Path, load: float, sd: Any, ordered: bool, source: str) -> Dataset:
-    """D(t) (or the diameters) of one loading and relaxation at ``load`` (SI)."""
+def dynamics(
+    path: Path, load: float, sd: Any, ordered: bool, source: str, rest: Any = None
+) -> Dataset:
+    """D(t) (or the diameters) of one loading and relaxation at ``load`` (SI). With ``rest``
+    (`Rest`, diameters only), a loading row at time 0 may give the rest diameters."""
     head = read_csv(path, ("time_s", "phase"), "data.file", source)[0]
     use_d = "D" in head
     req = ("time_s", "phase", "D") if use_d else ("time_s", "phase", "axial_um", "transverse_um")
     rows = read_csv(path, req, "data.file", source)
+    if use_d and rest is not None:
+        raise ConfigError(
+            "data.diameters",
+            "change",
+            "D is a ratio of diameters: the data need axial_um, transverse_um",
+            source,
+        )
     fallback = global_sd(sd, "" if use_d else "um", source)
     obs: list[Observation] = []
     last: dict[str, float] = {}
@@ -267,10 +293,14 @@ def dynamics(path: Path, load: float, sd: Any, ordered: bool, source: str) -> Da
             obs.append(Observation("D", 0, d, d_sd, i, t, phase))
             continue
         sds = _row_sds(row, fallback, where, source)
+        if rest is not None and phase == "loading" and t == 0:
+            rest.from_row(row, sds, where)
+            continue
         a, b = _diameters(row, where, source, ordered, sds)
         for q, v, s in (("axial_um", a, sds[0]), ("transverse_um", b, sds[1])):
             obs.append(Observation(q, 0, v, s, i, t, phase))
-    return Dataset("dynamics", (load,), tuple(obs), os.fspath(path))
+    data = Dataset("dynamics", (load,), tuple(obs), os.fspath(path))
+    return rest.apply(data) if rest is not None else data
 
 
 def _value_sd(name: str, spec: Any, source: str) -> tuple[float, float]:

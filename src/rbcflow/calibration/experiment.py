@@ -34,6 +34,7 @@ from typing import Any
 
 from rbcflow.calibration.data import KINDS, Dataset, dynamics, static_stretch, times
 from rbcflow.calibration.parameters import ESTIMABLE, Parameter, Space, check_parameter
+from rbcflow.calibration.rest import REST_KEYS, Rest
 from rbcflow.config import (
     LOAD_STRENGTH,
     QuantityError,
@@ -47,7 +48,7 @@ from rbcflow.config import (
 from rbcflow.errors import ConfigError
 
 TOP_KEYS = ("name", "description", "base", "set", "data", "estimate", "fixed", "method")
-DATA_KEYS = ("kind", "file", "sd", "load", "values")
+DATA_KEYS = ("kind", "file", "sd", "load", "values", "diameters", *REST_KEYS)
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,7 @@ def read_data(table: Any, raw: Mapping[str, Any], setup: str, root: Path, source
             f"force data need setup = 'stretch' (the configuration's setup is {setup!r}, a flow)",
             source,
         )
+    rest = Rest.from_table(table, kind, source)
     if kind == "times":
         return times(table.get("values"), _load(table, raw, setup, source), source)
     name = table.get("file")
@@ -204,9 +206,9 @@ def read_data(table: Any, raw: Mapping[str, Any], setup: str, root: Path, source
                 "a stretching curve gives its forces in the CSV's force_pN column",
                 source,
             )
-        return static_stretch(path, table.get("sd"), source)
+        return static_stretch(path, table.get("sd"), source, rest)
     load = _load(table, raw, setup, source)
-    return dynamics(path, load, table.get("sd"), setup == "stretch", source)
+    return dynamics(path, load, table.get("sd"), setup == "stretch", source, rest)
 
 
 def _check_keys(table: Mapping[str, Any], where: str, source: str) -> None:

@@ -7,11 +7,13 @@ record straight from the runs' own outputs, adds noise at the level of optical-t
 (`NOISE`, seeded) and writes the data file and the experiment file the calibration then reads:
 
 - ``static_stretch``: the steady loaded diameters (summary.json's ``caliper_um``) at each force,
-  each plus a normal error of sd 0.5 um;
+  each plus a normal error of sd 0.5 um, compared as changes from rest (``diameters =
+  "change"``, the rest diameters the synthetic run's own first sample, exact);
 - ``times``: the run's fitted t_R (or t_L), times a normal factor of sd 10 %, its sd the 10 %
   of the value written;
 - ``dynamics``: samples of timeseries.csv, loading rows from the switch-on and relaxation rows
-  from the release (the first relaxation sample), the diameters with the 0.5 um error, or D
+  from the release (the first relaxation sample), the diameters with the 0.5 um error (as
+  changes from rest, like the static curve's), or D
   with the error the diameters' 0.5 um give it, sd = 2 * 0.5 um * sqrt(a^2 + b^2) / (a + b)^2.
 
 The base configuration (`BASE`) is the paper's stretching set-up (examples/stretch.toml): a 28 x
@@ -31,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from rbcflow.calibration.rest import model_rest
 from rbcflow.io.atomic import atomic_write_text
 from rbcflow.study.layout import config_toml, point_dir
 from rbcflow.study.naming import point_name
@@ -203,14 +206,28 @@ def data_table(case: Case, runs: list[Path], seed: int) -> tuple[dict[str, Any],
                 f"values.{case.quantity}": [value, sd]}, None  # fmt: skip
     if case.kind == "static_stretch":
         header, rows = static_rows(summaries, rng)
-        return {"kind": case.kind, "file": "data.csv"}, _csv(header, rows, what)
+        return {"kind": case.kind, "file": "data.csv", **rest_table(runs[0])}, _csv(
+            header, rows, what
+        )
     series = pd.read_csv(runs[0] / "timeseries.csv")
     header, rows = dynamics_rows(series, case.quantity, rng)
     table: dict[str, Any] = {"kind": "dynamics", "file": "data.csv"}
     table["load"] = case.forces_pN[0] * 1e-12
     if case.quantity != "D":
         table["sd"] = f"{NOISE['diameter_um']} um"
+        table.update(rest_table(runs[0]))
     return table, _csv(header, rows, what)
+
+
+def rest_table(run: Path) -> dict[str, Any]:
+    """[data]'s diameters = "change" with the synthetic cell's own rest diameters (its run's
+    first sample, exact: every run of the synthetic cell starts from the same rest shape)."""
+    rest = model_rest(run)
+    return {
+        "diameters": "change",
+        "rest_axial_um": rest["axial_um"],
+        "rest_transverse_um": rest["transverse_um"],
+    }
 
 
 def make_experiment(case: Case, out: Path, quick: bool, seed: int, options: Any) -> Path:

@@ -29,6 +29,7 @@ import numpy as np
 
 from rbcflow.calibration.data import Dataset
 from rbcflow.calibration.experiment import Experiment
+from rbcflow.calibration.rest import model_rest
 from rbcflow.calibration.store import Evaluation
 from rbcflow.study.layout import disk_status, point_dir
 from rbcflow.study.naming import point_name
@@ -89,23 +90,31 @@ def observe(data: Dataset, runs: list[Path]) -> list[float]:
     """The model's value of each observation from the runs (one per load of the data)."""
     summaries = [_summary(r) for r in runs]
     series: dict[int, Any] = {}
+    rests = [model_rest(r) for r in runs] if data.change else []
     out = []
     for o in data.observations:
         s = summaries[o.run]
         if s is None:
             out.append(math.nan)
             continue
-        if data.kind == "static_stretch":
-            steady = loaded_steady(s)
-            axis = o.quantity.removesuffix("_um")
-            out.append(_number((s.get("caliper_um") or {}).get(axis)) if steady else math.nan)
-        elif data.kind == "times":
-            out.append(_number(s.get(o.quantity)))
+        if data.change:  # diameters as changes from the run's own rest (docs/calibration.md)
+            out.append(_value(data, o, s, runs, series) - rests[o.run][o.quantity])
         else:
-            if o.run not in series:
-                series[o.run] = _series(runs[o.run])
-            out.append(_at_time(series[o.run], s, o.quantity, o.phase, o.time_s))
+            out.append(_value(data, o, s, runs, series))
     return out
+
+
+def _value(data: Dataset, o: Any, s: dict[str, Any], runs: list[Path], series: dict) -> float:
+    """The model's value of one observation (absolute)."""
+    if data.kind == "static_stretch":
+        steady = loaded_steady(s)
+        axis = o.quantity.removesuffix("_um")
+        return _number((s.get("caliper_um") or {}).get(axis)) if steady else math.nan
+    if data.kind == "times":
+        return _number(s.get(o.quantity))
+    if o.run not in series:
+        series[o.run] = _series(runs[o.run])
+    return _at_time(series[o.run], s, o.quantity, o.phase, o.time_s)
 
 
 def _at_time(ts: Any, summary: dict[str, Any], quantity: str, phase: str, t: float) -> float:
