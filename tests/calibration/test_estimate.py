@@ -181,3 +181,36 @@ def test_a_second_call_with_the_same_out_makes_no_new_model_calls(tmp_path: Path
     other = load_experiment(_experiment(tmp_path, 8e-6))
     with pytest.raises(ConfigError, match="holds the calibration of another experiment"):
         run_calibration(other, out, Counting(), echo=lambda _l: None)
+
+
+def test_a_grid_check_reports_each_parameter_s_relative_change(tmp_path: Path) -> None:
+    path = _experiment(tmp_path, 5.3e-6)
+    path.write_text(path.read_text().replace("levels = 3", "levels = 3\ngrid_check = 6"))
+    exp = load_experiment(path)
+    assert exp.method.grid_check == 6
+    out = tmp_path / "out"
+
+    def finer(p: dict[str, float]) -> np.ndarray:  # a "second resolution" 10 % stiffer
+        return stretch_standin({"cell.kS": 1.1 * p["cell.kS"]})
+
+    first = Counting()
+    result, text = run_calibration(exp, out, first, echo=lambda _l: None, grid_model=finer)
+    saved = json.loads((out / "calibration.json").read_text())
+    grid = saved["grid_check"]
+    check = json.loads((out / "grid-check" / "calibration.json").read_text())
+    # the repeat is a whole calibration of its own at R = n = 6, itself without a grid check
+    assert check["experiment"]["resolved_config"]["numerics"]["radius_lattice"] == 6.0
+    assert check["experiment"]["resolved_config"]["numerics"]["mesh_frequency"] == 6
+    assert check["experiment"]["method"]["grid_check"] == 0 and "grid_check" not in check
+    assert grid["estimate"]["cell.kS"] == check["estimate"]["cell.kS"]
+    # the finer model fits the same noise-free data at kS / 1.1: a relative change of
+    # 1 / 1.1 - 1 = -9.09 %; each noise-free fit recovers its kS to 0.2 % (measured: 0.04 %,
+    # the change -9.085 %)
+    assert grid["relative_change"]["cell.kS"] == pytest.approx(1 / 1.1 - 1, abs=0.004)
+    assert saved["estimate"]["cell.kS"] == pytest.approx(5.3e-6, rel=0.002)
+    assert "grid check at R = n = 6 (grid-check/): cell.kS" in text
+    assert (out / "summary.txt").read_text() == text
+    # a rerun resumes both calibrations: no new model calls
+    again = Counting()
+    _, text2 = run_calibration(exp, out, again, echo=lambda _l: None, grid_model=again)
+    assert again.calls == 0 and "grid check at R = n = 6" in text2

@@ -167,6 +167,12 @@ BAD = [
      "force_pN,axial_um,transverse_um\n0,7.8,7.7\n10,8.5,7.2\n20,9,7\n",
      'row 1: force_pN = 0.0: must be in (0, 200] pN (the range of load.strength for stretch; 0, '
      'the rest diameters, only with diameters = "change")'),
+    ("a grid check at the runs' own resolution", {"method": "[method]\ngrid_check = 5"},
+     GOOD_CSV, "method.grid_check = 5: is the runs' own resolution: name a second one"),
+    ("a grid check the runs refuse", {"method": "[method]\ngrid_check = 3"}, GOOD_CSV,
+     "method.grid_check = 3: the runs at R = n = 3 are refused"),
+    ("a negative grid check", {"method": "[method]\ngrid_check = -1"}, GOOD_CSV,
+     "method.grid_check = -1: must be an integer >= 0"),
 ]  # fmt: skip
 
 

@@ -78,10 +78,13 @@ def run_calibration(
     model: Any = None,
     options: Any = None,
     echo: Callable[[str], None] = print,
+    grid_model: Any = None,
 ) -> tuple[Result, str]:
     """The estimate for ``exp`` in ``out`` with ``model`` (default: the simulations, run as
     sweeps with ``options``, a rbcflow.study.coordinator.SweepOptions); the result and the
-    summary text. The outputs are written into ``out``."""
+    summary text. The outputs are written into ``out``. With ``[method] grid_check`` the
+    estimate is repeated at that resolution in ``out/grid-check/`` (rbcflow.calibration.
+    gridcheck) with ``grid_model`` (default: the simulations, or ``model`` where given)."""
     from rbcflow.calibration.estimate import run_estimate
     from rbcflow.calibration.outputs import write_outputs
     from rbcflow.calibration.simulate import SweepModel
@@ -92,12 +95,36 @@ def run_calibration(
     if model is None:
         design_plan(exp)  # every run of the design through the run's own checks, first
     prepare_out(path, exp)
+    given = model
     if model is None:
         opts = options or SweepOptions(max_retries=1, echo=echo)
         model = SweepModel(exp, path, opts, echo)
     store = Store(path, model, len(exp.data.observations))
     result = run_estimate(exp.space, exp.data, store, exp.method)
-    return result, write_outputs(path, exp, result)
+    text = write_outputs(path, exp, result)
+    if exp.method.grid_check:
+        text = _grid_check(exp, path, result, text, grid_model or given, options, echo)
+    return result, text
+
+
+def _grid_check(
+    exp: Experiment,
+    path: Path,
+    result: Result,
+    text: str,
+    model: Any,
+    options: Any,
+    echo: Callable[[str], None],
+) -> str:
+    """The estimate repeated at the grid check's resolution; the summary text with its line."""
+    from rbcflow.calibration import gridcheck
+
+    n = exp.method.grid_check
+    where = path / gridcheck.GRID_DIR
+    echo(f"rbcflow calibrate: grid check: the estimate again at R = n = {n} in {where}")
+    check, _ = run_calibration(gridcheck.grid_experiment(exp), where, model, options, echo)
+    record = gridcheck.grid_errors(result, check, n, where)
+    return gridcheck.add_to_outputs(path, record, text)
 
 
 def design_plan(exp: Experiment, workers: int | None = None) -> tuple[Any, pd.DataFrame]:

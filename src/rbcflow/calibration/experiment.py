@@ -61,6 +61,7 @@ class Method:
     bootstrap: int = 0  # resamples of the data's rows for a second interval (0: none)
     seed: int = 0  # the design's and the bootstrap's random numbers
     check_weakest: bool = True  # one direct simulation along the least constrained direction
+    grid_check: int = 0  # the estimate repeated at radius_lattice = mesh_frequency = this (0: no)
 
     @classmethod
     def from_table(cls, table: Any, source: str) -> Method:
@@ -69,6 +70,7 @@ class Method:
         if not isinstance(table, Mapping):
             raise ConfigError("method", table, "expected a table [method]", source)
         lows = {"levels": 2, "max_points": 2, "max_iterations": 1, "bootstrap": 0, "seed": 0}
+        lows["grid_check"] = 0
         values: dict[str, Any] = {}
         for key, value in table.items():
             if key == "check_weakest":
@@ -268,12 +270,38 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     method = Method.from_table(data.get("method"), source)
     _check_count(dataset, space, source)
     cfg = start_config(raw, space, dataset.loads[0], source)
+    if method.grid_check:
+        _check_grid(raw, space, dataset.loads[0], method.grid_check, cfg, source)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ConfigError("name", name, "expected a string", source)
     return Experiment(
         name, source, root, base, raw, setup, dataset, space, fixed, method, cfg.to_dict()
     )
+
+
+def grid_config(config: dict[str, Any], n: int) -> dict[str, Any]:
+    """The run configuration (TOML-shaped) with radius_lattice = mesh_frequency = n."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in config.items()}
+    out["numerics"] = {**out.get("numerics", {}), "radius_lattice": n, "mesh_frequency": n}
+    return out
+
+
+def _check_grid(raw: dict, space: Space, load: float, n: int, cfg: RunConfig, source: str) -> None:
+    """``[method] grid_check``: a second resolution the runs accept, not the first one."""
+    if n == cfg.numerics.radius_lattice and n == cfg.numerics.mesh_frequency:
+        raise ConfigError(
+            "method.grid_check", n, "is the runs' own resolution: name a second one", source
+        )
+    try:
+        start_config(grid_config(raw, n), space, load, source)
+    except ConfigError as exc:
+        raise ConfigError(
+            "method.grid_check",
+            n,
+            f"the runs at R = n = {n} are refused ({exc.setting} = {exc.value}: {exc.allowed})",
+            source,
+        ) from None
 
 
 def _any_load(setup: str) -> float:
