@@ -79,7 +79,8 @@ def draw(path: Path, data: Dataset, at_estimate: np.ndarray, design: np.ndarray,
         unit = UNITS.get(name.split(" ")[0], "")
         ax.set_title(name)
         ax.set_xlabel(xlabel)
-        ax.set_ylabel(f"{name.split(' ')[0]}" + (f" ({unit})" if unit else ""))
+        change = "change of " if data.change and name.split(" ")[0].endswith("_um") else ""
+        ax.set_ylabel(f"{change}{name.split(' ')[0]}" + (f" ({unit})" if unit else ""))
         if data.kind == "times":
             ax.set_xticks([])
     axes[0][0].legend(fontsize=8)
