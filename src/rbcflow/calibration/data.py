@@ -11,6 +11,9 @@ Three kinds (docs/calibration.md):
 - ``times``: summary numbers of one run (``t_L``, ``t_R``, ``D_av``), each a value and its
   standard deviation, fitted by the run's own fits (docs/fitting.md).
 
+With ``diameters = "change"`` the diameters are changes from the cell's rest diameters
+(rbcflow.calibration.rest: a row at force 0 or time 0, or given in [data]).
+
 Every observation becomes one entry of a `Dataset`: its value, its standard deviation (NaN where
 none is given), the run it is read from and what of that run it is. Problems raise ConfigError
 naming the setting (the file and row where it is the CSV) before anything runs.
