@@ -34,6 +34,7 @@ from typing import Any
 
 from rbcflow.calibration.data import KINDS, Dataset, dynamics, static_stretch, times
 from rbcflow.calibration.parameters import ESTIMABLE, Parameter, Space, check_parameter
+from rbcflow.calibration.rest import REST_KEYS, Rest
 from rbcflow.config import (
     LOAD_STRENGTH,
     QuantityError,
@@ -47,7 +48,7 @@ from rbcflow.config import (
 from rbcflow.errors import ConfigError
 
 TOP_KEYS = ("name", "description", "base", "set", "data", "estimate", "fixed", "method")
-DATA_KEYS = ("kind", "file", "sd", "load", "values")
+DATA_KEYS = ("kind", "file", "sd", "load", "values", "diameters", *REST_KEYS)
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class Method:
     bootstrap: int = 0  # resamples of the data's rows for a second interval (0: none)
     seed: int = 0  # the design's and the bootstrap's random numbers
     check_weakest: bool = True  # one direct simulation along the least constrained direction
+    grid_check: int = 0  # the estimate repeated at radius_lattice = mesh_frequency = this (0: no)
 
     @classmethod
     def from_table(cls, table: Any, source: str) -> Method:
@@ -68,6 +70,7 @@ class Method:
         if not isinstance(table, Mapping):
             raise ConfigError("method", table, "expected a table [method]", source)
         lows = {"levels": 2, "max_points": 2, "max_iterations": 1, "bootstrap": 0, "seed": 0}
+        lows["grid_check"] = 0
         values: dict[str, Any] = {}
         for key, value in table.items():
             if key == "check_weakest":
@@ -188,6 +191,7 @@ def read_data(table: Any, raw: Mapping[str, Any], setup: str, root: Path, source
             f"force data need setup = 'stretch' (the configuration's setup is {setup!r}, a flow)",
             source,
         )
+    rest = Rest.from_table(table, kind, source)
     if kind == "times":
         return times(table.get("values"), _load(table, raw, setup, source), source)
     name = table.get("file")
@@ -204,9 +208,9 @@ def read_data(table: Any, raw: Mapping[str, Any], setup: str, root: Path, source
                 "a stretching curve gives its forces in the CSV's force_pN column",
                 source,
             )
-        return static_stretch(path, table.get("sd"), source)
+        return static_stretch(path, table.get("sd"), source, rest)
     load = _load(table, raw, setup, source)
-    return dynamics(path, load, table.get("sd"), setup == "stretch", source)
+    return dynamics(path, load, table.get("sd"), setup == "stretch", source, rest)
 
 
 def _check_keys(table: Mapping[str, Any], where: str, source: str) -> None:
@@ -266,12 +270,38 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     method = Method.from_table(data.get("method"), source)
     _check_count(dataset, space, source)
     cfg = start_config(raw, space, dataset.loads[0], source)
+    if method.grid_check:
+        _check_grid(raw, space, dataset.loads[0], method.grid_check, cfg, source)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ConfigError("name", name, "expected a string", source)
     return Experiment(
         name, source, root, base, raw, setup, dataset, space, fixed, method, cfg.to_dict()
     )
+
+
+def grid_config(config: dict[str, Any], n: int) -> dict[str, Any]:
+    """The run configuration (TOML-shaped) with radius_lattice = mesh_frequency = n."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in config.items()}
+    out["numerics"] = {**out.get("numerics", {}), "radius_lattice": n, "mesh_frequency": n}
+    return out
+
+
+def _check_grid(raw: dict, space: Space, load: float, n: int, cfg: RunConfig, source: str) -> None:
+    """``[method] grid_check``: a second resolution the runs accept, not the first one."""
+    if n == cfg.numerics.radius_lattice and n == cfg.numerics.mesh_frequency:
+        raise ConfigError(
+            "method.grid_check", n, "is the runs' own resolution: name a second one", source
+        )
+    try:
+        start_config(grid_config(raw, n), space, load, source)
+    except ConfigError as exc:
+        raise ConfigError(
+            "method.grid_check",
+            n,
+            f"the runs at R = n = {n} are refused ({exc.setting} = {exc.value}: {exc.allowed})",
+            source,
+        ) from None
 
 
 def _any_load(setup: str) -> float:
