@@ -46,6 +46,7 @@ from rbcflow.config import (
     set_dotted,
 )
 from rbcflow.errors import ConfigError
+from rbcflow.study.spec import load_base
 
 TOP_KEYS = ("name", "description", "base", "set", "data", "estimate", "fixed", "method")
 DATA_KEYS = ("kind", "file", "sd", "load", "values", "diameters", *REST_KEYS)
@@ -141,19 +142,6 @@ def _flat(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _base_config(data: Mapping[str, Any], root: Path, source: str) -> tuple[dict, str | None]:
-    name = data.get("base")
-    if name is None:
-        return {}, None
-    if not isinstance(name, str):
-        raise ConfigError("base", name, "expected the path of a run configuration", source)
-    path = Path(name) if Path(name).is_absolute() else root / name
-    try:
-        return read_toml(path), os.fspath(path)
-    except ConfigError as exc:
-        raise ConfigError("base", name, f"{exc.allowed} ({path})", source) from None
-
-
 def _load(data: Mapping[str, Any], raw: Mapping[str, Any], setup: str, source: str) -> float:
     """``[data] load`` (or the configuration's load.strength), in the setup's unit."""
     unit, lo, hi, what = LOAD_STRENGTH[setup]
@@ -236,7 +224,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     for key in data:
         if key not in TOP_KEYS:
             raise ConfigError(key, data[key], f"unknown (allowed: {', '.join(TOP_KEYS)})", source)
-    raw, base = _base_config(data, root, source)
+    raw, base = load_base(data.get("base"), root, source, "")
     overrides, fixed = _table(data, "set", source), _table(data, "fixed", source)
     _check_keys(overrides, "set", source)
     _check_keys(fixed, "fixed", source)

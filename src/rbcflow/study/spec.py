@@ -152,7 +152,9 @@ def _sigma_value(value: Any, setting: str, source: str) -> float:
     return number
 
 
-def _load_base(name: str | None, root: Path, source: str, where: str) -> tuple[dict, str | None]:
+def load_base(name: str | None, root: Path, source: str, where: str) -> tuple[dict, str | None]:
+    """The base run configuration a file names (a path relative to ``root``), read; where:
+    the setting's prefix in an error."""
     if name is None:
         return {}, None
     if not isinstance(name, str):
@@ -175,7 +177,7 @@ def _resolve(
 ) -> tuple[str | None, RunConfig, dict[str, Any]]:
     """The point's RunConfig (strength converted from sigma if given) and its conversion."""
     if draft.base is not None:
-        raw_base, base_path = _load_base(draft.base, root, source, f"{draft.where}: ")
+        raw_base, base_path = load_base(draft.base, root, source, f"{draft.where}: ")
     else:
         raw_base, base_path = sweep_base
     raw = merge(raw_base, inline)
@@ -244,7 +246,7 @@ def load_sweep(
     if not drafts:
         raise ConfigError("grid", None, "a sweep needs a [grid] and/or [[points]]", source)
 
-    sweep_base = _load_base(data.get("base"), root_dir, source, "")
+    sweep_base = load_base(data.get("base"), root_dir, source, "")
     points: list[Point] = []
     seen: dict[str, str] = {}
     by_config: dict[str, int] = {}  # resolved configuration -> its point's index
