@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 
+from rbcflow.cli.sweep import add_executor_arguments
 from rbcflow.config import load_unit
 from rbcflow.errors import ConfigError
 from rbcflow.formatting import load_strength
@@ -22,20 +23,7 @@ from rbcflow.formatting import load_strength
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("experiment", help="experiment file (TOML, docs/calibration.md)")
     p.add_argument("--out", metavar="DIR", help="calibration directory (required unless --dry-run)")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="runs at once on this machine (default: one per core)",
-    )
-    p.add_argument(
-        "--threads-per-run",
-        type=int,
-        default=1,
-        metavar="T",
-        help="OpenMP threads of each run (default 1)",
-    )
-    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler")
+    add_executor_arguments(p)
     p.add_argument(
         "--dry-run",
         action="store_true",

@@ -20,11 +20,11 @@ from rbcflow.formatting import load_strength
 from rbcflow.study.spec import Sweep
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
+def add_executor_arguments(p: argparse.ArgumentParser) -> None:
+    """Where a sweep's runs go (--workers, --threads-per-run, --scheduler): the options of
+    every command that runs sweeps (sweep, calibrate)."""
     from rbcflow.study.coordinator import DEFAULT_THREADS_PER_RUN
 
-    p.add_argument("sweep", help="sweep file (TOML, docs/study.md)")
-    p.add_argument("--out", metavar="DIR", help="sweep directory (required unless --dry-run)")
     p.add_argument(
         "--workers",
         type=int,
@@ -39,6 +39,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=f"OpenMP threads of each run (default {DEFAULT_THREADS_PER_RUN}: docs/performance.md)",
     )
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sweep", help="sweep file (TOML, docs/study.md)")
+    p.add_argument("--out", metavar="DIR", help="sweep directory (required unless --dry-run)")
+    add_executor_arguments(p)
     p.add_argument(
         "--max-retries",
         type=int,
