@@ -8,7 +8,7 @@ figures, the claims and results.md all select their points here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,14 @@ def close_to(a: Any, b: float, rel: float = REL) -> np.ndarray:
     return np.abs(a - b) <= rel * abs(b) + 1e-30
 
 
+def same_point(rows: pd.DataFrame, row: Any) -> pd.DataFrame:
+    """The rows of ``rows`` that are ``row``'s physical point (load type, load, mu_m, kS), at
+    whatever resolution: a point's counterparts on other grids."""
+    same = (rows["setup"] == row["setup"]) & close_to(rows["load"], row["load"], 1e-6)
+    same &= close_to(rows["mu_m"], row["mu_m"], 1e-6) & close_to(rows["kS"], row["kS"], 1e-6)
+    return rows[same]
+
+
 @dataclass
 class Study:
     root: Path
@@ -43,6 +51,8 @@ class Study:
     main: pd.DataFrame  # done rows at the main resolution
     resolution: dict[str, float]
     figdir: Path  # where the report's figures go
+    # what the figures and results.md derive from the table once per report (grid_error)
+    derived: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def from_dir(cls, root: Path, figdir: Path) -> Study:

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 from rbcflow.study.convergence import QUANTITIES, grid_convergence
-from rbcflow.study.data import LABEL, Study, close_to
+from rbcflow.study.data import LABEL, Study, close_to, same_point
 
 QUANTITY_LABEL = {"t_L": "t_L", "t_R": "t_R", "D_av": "D_av", "t_ratio": "t~"}
 
@@ -62,9 +62,7 @@ def _from_pairs(st: Study, main_r: float, have: dict[str, dict[str, GridError]])
     from_orders = {(s, q) for s, qs in have.items() for q in qs}
     for _, o in other.iterrows():
         s = str(o["setup"])
-        same = (main["setup"] == s) & close_to(main["load"], o["load"], 1e-6)
-        same &= close_to(main["mu_m"], o["mu_m"], 1e-6) & close_to(main["kS"], o["kS"], 1e-6)
-        m = main[same]
+        m = same_point(main, o)
         if not len(m):
             continue
         for q in QUANTITIES:
@@ -83,13 +81,16 @@ def _keep_largest(out: dict[str, dict[str, GridError]], s: str, q: str, err: Gri
 
 
 def grid_errors(st: Study) -> dict[str, dict[str, GridError]]:
-    """{setup: {quantity: GridError}} for the load types whose error the table measures."""
-    main_r = _main_r(st)
-    if main_r is None:
-        return {}
-    out = _from_orders(st, main_r)
-    _from_pairs(st, main_r, out)
-    return out
+    """{setup: {quantity: GridError}} for the load types whose error the table measures;
+    computed once per Study (every figure panel and results.md read it)."""
+    if "grid_errors" not in st.derived:
+        main_r = _main_r(st)
+        out: dict[str, dict[str, GridError]] = {}
+        if main_r is not None:
+            out = _from_orders(st, main_r)
+            _from_pairs(st, main_r, out)
+        st.derived["grid_errors"] = out
+    return st.derived["grid_errors"]
 
 
 def panel_note(errors: dict[str, dict[str, GridError]], q: str, setups: tuple[str, ...]) -> str:

@@ -29,7 +29,7 @@ from rbcflow.io.atomic import atomic_write_text
 from rbcflow.study.animation import shape_animation
 from rbcflow.study.claims import evaluate_claims
 from rbcflow.study.convergence import convergence_section
-from rbcflow.study.data import LABEL, STATUS_ORDER, Study, close_to
+from rbcflow.study.data import LABEL, STATUS_ORDER, Study, same_point
 from rbcflow.study.figures.curves import fig_deformation, fig_phi
 from rbcflow.study.figures.stiffness import fig_ks
 from rbcflow.study.figures.style import FigureResult
@@ -53,12 +53,7 @@ def resolution_error(st: Study) -> list[str]:
         return ["No point was run at a second resolution: the grid error is not estimated here."]
     rows, rel = [], {"t_L": [], "t_R": [], "D_av": []}
     for _, o in other.iterrows():
-        m = st.main[
-            (st.main["setup"] == o["setup"])
-            & close_to(st.main["load"], o["load"], 1e-6)
-            & close_to(st.main["mu_m"], o["mu_m"], 1e-6)
-            & close_to(st.main["kS"], o["kS"], 1e-6)
-        ]
+        m = same_point(st.main, o)
         if not len(m):
             continue
         m = m.iloc[0]
