@@ -28,6 +28,7 @@ from rbcflow.study.layout import (
     STATE_FILE,
     State,
     disk_status,
+    make_sweep_dir,
     point_dir,
     prepare_sweep_dir,
     stale_children,
@@ -67,9 +68,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, opts: SweepOptions) -> int:
 
     0: every point done; 1: some point failed after its retries; 128 + n: stopped by signal n."""
     out = Path(out).resolve()
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", os.fspath(out), "exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
+    make_sweep_dir(out)
     with sweep_lock(out):
         added = prepare_sweep_dir(out, sweep)
         if added:

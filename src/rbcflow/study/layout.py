@@ -136,13 +136,19 @@ def sweep_lock(out: Path) -> Iterator[None]:
         fh.close()
 
 
+def make_sweep_dir(out: Path) -> None:
+    """DIR itself, created if missing (before its lock can be taken)."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", os.fspath(out), "exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+
+
 def prepare_sweep_dir(out: Path, sweep: Sweep) -> int:
     """Create DIR for a new sweep, or check that it holds this same sweep (resume) or one this
     sweep grows: every point of DIR's with the same name and configuration, and more. Returns
     the number of points added to DIR's sweep (0 for a new sweep or a resume). Call it holding
     DIR's lock (sweep_lock)."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", os.fspath(out), "exists and is not a directory")
+    make_sweep_dir(out)
     recorded = out / SWEEP_FILE
     added = 0
     if recorded.is_file():
@@ -157,7 +163,6 @@ def prepare_sweep_dir(out: Path, sweep: Sweep) -> int:
             added = len(sweep.points) - len(old.points)
     elif out.is_dir() and any(p.name != LOCK_FILE for p in out.iterdir()):
         raise ConfigError("--out", os.fspath(out), "is not empty and holds no rbcflow sweep")
-    out.mkdir(parents=True, exist_ok=True)
     for sub in ("points", "configs", "logs"):
         (out / sub).mkdir(exist_ok=True)
     if added or not recorded.is_file():
