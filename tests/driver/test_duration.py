@@ -48,18 +48,26 @@ def _committed_points() -> list[tuple[str, object, int]]:
     return module.committed_points(module.EARLIER)
 
 
-def test_the_estimate_holds_on_the_earlier_quick_study() -> None:
-    """66 of the 69 measured points within a factor 1.5. The three outside are the points
-    issue 27 names as broken: the four-roll cell drifting off its saddle (10 1/s at mu_m =
-    3.18e-7, a stalled relaxation: 0.52; 120 1/s at 6.4e-8: 0.65) and the degenerate shear at
-    123 1/s (1.52)."""
-    points = _committed_points()
+def _estimate_over_measured(
+    points: list[tuple[str, object, int]],
+) -> tuple[list[float], dict[str, float]]:
+    """Estimated / measured steps per point, and the points outside a factor 1.5."""
     ratios = [estimate_run(cfg).steps_expected / steps for _, cfg, steps in points]  # type: ignore[arg-type]  # fmt: skip
     outside = {
         n: round(r, 2)
         for (n, _, _), r in zip(points, ratios, strict=True)
         if not 1 / 1.5 <= r <= 1.5
     }
+    return ratios, outside
+
+
+def test_the_estimate_holds_on_the_earlier_quick_study() -> None:
+    """66 of the 69 measured points within a factor 1.5. The three outside are the points
+    issue 27 names as broken: the four-roll cell drifting off its saddle (10 1/s at mu_m =
+    3.18e-7, a stalled relaxation: 0.52; 120 1/s at 6.4e-8: 0.65) and the degenerate shear at
+    123 1/s (1.52)."""
+    points = _committed_points()
+    ratios, outside = _estimate_over_measured(points)
     print(f"estimate / measured: {min(ratios):.2f} to {max(ratios):.2f}")
     print("outside 1.5x:", outside)
     assert len(ratios) == 69
@@ -76,12 +84,7 @@ def test_the_estimate_holds_on_the_committed_study() -> None:
     47 points within a factor 1.5 (0.69-1.44); outside, the four-roll mill at 8.33 1/s with
     mu_m = 1.59e-7 (0.66), whose loading outlasts the model's viscoelastic time."""
     points = _cost_model().committed_points()
-    ratios = [estimate_run(cfg).steps_expected / steps for _, cfg, steps in points]  # type: ignore[arg-type]  # fmt: skip
-    outside = {
-        n: round(r, 2)
-        for (n, _, _), r in zip(points, ratios, strict=True)
-        if not 1 / 1.5 <= r <= 1.5
-    }
+    ratios, outside = _estimate_over_measured(points)
     print(f"estimate / measured: {min(ratios):.2f} to {max(ratios):.2f}; outside 1.5x: {outside}")
     assert len(ratios) == 47
     assert set(outside) <= {"fourroll 8.33 mu_m=1.59e-07 kS=5.3e-06"}
